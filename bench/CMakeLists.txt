@@ -1,0 +1,9 @@
+# Google Benchmark targets. Each prints JSON with --benchmark_out=FILE --benchmark_out_format=json;
+# scripts/run-bench.sh runs them all and collects the JSON in build/bench-results/.
+function(handtrack_add_bench name)
+  add_executable(${name} ${ARGN} ${HANDTRACK_SANITIZER_SUPPORT})
+  target_link_libraries(${name} PRIVATE benchmark::benchmark)
+endfunction()
+
+handtrack_add_bench(hsv_bench hsv_bench.cc)
+target_link_libraries(hsv_bench PRIVATE handtrack_generative opencv_imgproc)

@@ -1,0 +1,163 @@
+#include "common/yaml.h"
+
+#include <cerrno>
+#include <cmath>
+#include <cstdio>
+#include <cstring>
+#include <fstream>
+#include <sstream>
+#include <unistd.h>
+
+#include <opencv2/core.hpp>
+
+#include "handtrack/error.h"
+
+namespace handtrack::yaml {
+namespace {
+
+std::string FirstLine(const std::string& s) {
+  std::string line = s.substr(0, s.find('\n'));
+  while (!line.empty() && (line.back() == '\r' || line.back() == ' ')) line.pop_back();
+  return line;
+}
+
+cv::FileNode Required(const cv::FileNode& map, const char* key, const std::string& where) {
+  if (!map.isMap()) throw Error(where + ": expected a map");
+  cv::FileNode node = map[key];
+  if (node.empty() || node.isNone()) throw Error(where + ": missing field '" + key + "'");
+  return node;
+}
+
+double FiniteNumber(const cv::FileNode& node, const std::string& what) {
+  if (!node.isReal() && !node.isInt()) throw Error(what + " must be a number");
+  double v = static_cast<double>(node);
+  if (!std::isfinite(v)) throw Error(what + " is not finite");
+  return v;
+}
+
+}  // namespace
+
+std::string ReadFileText(const std::string& path) {
+  std::ifstream in(path, std::ios::binary);
+  if (!in) throw Error(path + ": cannot read (" + std::strerror(errno) + ")");
+  std::ostringstream ss;
+  ss << in.rdbuf();
+  if (in.bad()) throw Error(path + ": read error");
+  return ss.str();
+}
+
+void WriteFileAtomically(const std::string& path, std::string_view content) {
+  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
+  {
+    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
+    if (!out) throw Error(path + ": cannot write (" + std::strerror(errno) + ")");
+    out.write(content.data(), static_cast<std::streamsize>(content.size()));
+    out.flush();
+    if (!out) {
+      std::remove(tmp.c_str());
+      throw Error(path + ": write failed (disk full?)");
+    }
+  }
+  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+    const std::string reason = std::strerror(errno);
+    std::remove(tmp.c_str());
+    throw Error(path + ": cannot replace (" + reason + ")");
+  }
+}
+
+cv::FileStorage OpenForRead(std::string_view text, const std::string& source) {
+  if (text.find_first_not_of(" \t\r\n") == std::string_view::npos) {
+    throw Error(source + ": empty file");
+  }
+  cv::FileStorage fs;
+  try {
+    // OpenCV wants the %YAML header to tell the format from the text; accept files without it.
+    std::string body(text);
+    if (body.rfind("%YAML", 0) != 0) body = "%YAML:1.0\n---\n" + body;
+    fs.open(body, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
+  } catch (const cv::Exception& e) {
+    throw Error(source + ": not valid YAML (" + FirstLine(e.err) + ")");
+  }
+  if (!fs.isOpened()) throw Error(source + ": not valid YAML");
+  return fs;
+}
+
+double ReadDouble(const cv::FileNode& map, const char* key, const std::string& where) {
+  return FiniteNumber(Required(map, key, where), where + ": field '" + key + "'");
+}
+
+int ReadInt(const cv::FileNode& map, const char* key, const std::string& where) {
+  cv::FileNode node = Required(map, key, where);
+  if (!node.isInt()) throw Error(where + ": field '" + key + "' must be an integer");
+  return static_cast<int>(node);
+}
+
+std::string ReadString(const cv::FileNode& map, const char* key, const std::string& where) {
+  cv::FileNode node = Required(map, key, where);
+  if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
+  return static_cast<std::string>(node);
+}
+
+Eigen::Vector3d ReadVector3(const cv::FileNode& map, const char* key, const std::string& where) {
+  return ReadMatrix(map, key, 3, 1, where);
+}
+
+Eigen::MatrixXd ReadMatrix(const cv::FileNode& map, const char* key, int rows, int cols,
+                           const std::string& where) {
+  cv::FileNode node = Required(map, key, where);
+  const std::string what = where + ": field '" + key + "'";
+  const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
+  Eigen::MatrixXd m(rows, cols);
+  if (node.isMap()) {
+    cv::Mat mat;
+    try {
+      node >> mat;
+    } catch (const cv::Exception& e) {
+      throw Error(what + " is not a valid matrix (" + FirstLine(e.err) + ")");
+    }
+    if (mat.empty()) throw Error(what + " is not a valid matrix");
+    if (mat.total() != static_cast<size_t>(rows * cols)) {
+      throw Error(what + " must be " + shape + ", got " + std::to_string(mat.rows) + "x" +
+                  std::to_string(mat.cols));
+    }
+    mat.convertTo(mat, CV_64F);
+    mat = mat.reshape(1, rows);
+    for (int r = 0; r < rows; ++r)
+      for (int c = 0; c < cols; ++c) m(r, c) = mat.at<double>(r, c);
+  } else if (node.isSeq()) {
+    if (node.size() != static_cast<size_t>(rows * cols)) {
+      throw Error(what + " must have " + std::to_string(rows * cols) + " numbers, got " +
+                  std::to_string(node.size()));
+    }
+    for (int i = 0; i < rows * cols; ++i) {
+      m(i / cols, i % cols) = FiniteNumber(node[i], what + "[" + std::to_string(i) + "]");
+    }
+  } else {
+    throw Error(what + " must be a " + shape + " matrix");
+  }
+  for (int i = 0; i < m.size(); ++i) {
+    if (!std::isfinite(m.data()[i])) throw Error(what + " has a non-finite entry");
+  }
+  return m;
+}
+
+double ReadDoubleOr(const cv::FileNode& map, const char* key, double fallback,
+                    const std::string& where) {
+  cv::FileNode node = map[key];
+  if (node.empty() || node.isNone()) return fallback;
+  return FiniteNumber(node, where + ": field '" + key + "'");
+}
+
+std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::string& fallback,
+                         const std::string& where) {
+  cv::FileNode node = map[key];
+  if (node.empty() || node.isNone()) return fallback;
+  if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
+  return static_cast<std::string>(node);
+}
+
+void WriteVector3(cv::FileStorage& fs, const char* key, const Eigen::Vector3d& v) {
+  fs << key << "[:" << v.x() << v.y() << v.z() << "]";
+}
+
+}  // namespace handtrack::yaml

@@ -1,0 +1,23 @@
+#include "model/hand_model.h"
+
+#include "model/joint_limits.h"
+
+namespace handtrack {
+
+int HandModel::FindBone(const std::string& bone_name) const {
+  for (size_t b = 0; b < bones.size(); ++b) {
+    if (bones[b].name == bone_name) return static_cast<int>(b);
+  }
+  return -1;
+}
+
+// The flat, open hand every sequence starts from. Only the joint angles are clamped: a model
+// whose limits exclude zero still gets identity rotation and the wrist at `origin`.
+Pose RestPose(const HandModel& model, const Eigen::Vector3d& origin) {
+  Pose pose = ClampToLimits(model, Pose::Zero());
+  pose.segment<3>(kTx) = origin;
+  pose.segment<3>(kRx).setZero();
+  return pose;
+}
+
+}  // namespace handtrack

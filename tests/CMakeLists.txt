@@ -1,0 +1,28 @@
+# handtrack_add_test(NAME <exe> SOURCES ... LIBS ... [LOCK <resource>])
+# One GoogleTest executable per stage; every TEST becomes its own CTest entry. The tests find the
+# real reference data in ../shared/data beside the checkout (HANDTRACK_DATA overrides it) and run the
+# Vulkan path under VK_LAYER_KHRONOS_validation (tests/test_main.cc, tests/gpu/vulkan_test_env.h).
+set(HANDTRACK_TEST_DATA "${PROJECT_SOURCE_DIR}/../shared/data")
+function(handtrack_add_test)
+  cmake_parse_arguments(ARG "" "NAME;LOCK" "SOURCES;LIBS" ${ARGN})
+  add_executable(${ARG_NAME} ${ARG_SOURCES} ${PROJECT_SOURCE_DIR}/tests/test_main.cc
+    ${HANDTRACK_SANITIZER_SUPPORT})
+  target_link_libraries(${ARG_NAME} PRIVATE ${ARG_LIBS} GTest::gtest)
+  target_include_directories(${ARG_NAME} PRIVATE ${PROJECT_SOURCE_DIR}/tests)
+  target_compile_definitions(${ARG_NAME} PRIVATE
+    HANDTRACK_TEST_DATA_DEFAULT="${HANDTRACK_TEST_DATA}"
+    HANDTRACK_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+  set(lock)
+  if(ARG_LOCK)
+    # Tests that need one shared thing (e.g. the GigE Vision fake on 127.0.0.1) never overlap.
+    set(lock RESOURCE_LOCK ${ARG_LOCK})
+  endif()
+  # The test environment is set by tests/test_main.cc, not here: gtest_discover_tests cannot pass
+  # a multi-variable ENVIRONMENT through (it splits the list).
+  gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60 PROPERTIES ${lock})
+endfunction()
+
+add_subdirectory(model)
+add_subdirectory(rig)
+add_subdirectory(gpu)
+add_subdirectory(generative)

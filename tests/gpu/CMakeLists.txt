@@ -1,0 +1,2 @@
+handtrack_add_shaders(TARGET handtrack_test_shaders SOURCES shaders/scale_offset.comp)
+handtrack_add_test(NAME gpu_test SOURCES context_test.cc LIBS handtrack_gpu handtrack_test_shaders)
