@@ -1,0 +1,146 @@
+// handtrack demo: the main job on built-in defaults. It grows with the pipeline; today it poses the
+// default hand model in the default rig, writes what every camera sees of the model (projected
+// Gaussians and skeleton), and times the HSV conversion kernel on the CPU and on Vulkan.
+#include <algorithm>
+#include <chrono>
+#include <filesystem>
+#include <iomanip>
+#include <iostream>
+#include <numbers>
+#include <opencv2/imgcodecs.hpp>
+
+#include "app/commands.h"
+#include "app/overlay.h"
+#include "generative/hsv_image.h"
+#include "gpu/backend.h"
+#include "gpu/context.h"
+#include "handtrack/error.h"
+#include "model/kinematics.h"
+#include "model/model_io.h"
+#include "rig/rig.h"
+
+namespace handtrack::app {
+namespace {
+
+struct DemoOptions {
+  std::string out = "handtrack-demo";
+  std::string model;
+  std::string rig;
+  std::string backend = "auto";
+  std::string device;
+  int repeats = 200;
+};
+
+// A relaxed open right hand, palm toward the depth camera, fingers up, in the rig's workspace.
+Pose DemoPose(const HandModel& model) {
+  Pose pose = RestPose(model, Eigen::Vector3d(0, 80, 380));
+  pose[kRx] = std::numbers::pi;  // local z (palmar) -> world -z: the palm faces the depth camera
+  const double deg = std::numbers::pi / 180.0;
+  pose[kThumbCmcAbd] = 20 * deg;
+  pose[kThumbMcpFlex] = 15 * deg;
+  pose[kIndexMcpFlex] = 10 * deg;
+  pose[kMiddleMcpFlex] = 20 * deg;
+  pose[kMiddlePipFlex] = 25 * deg;
+  pose[kRingMcpFlex] = 35 * deg;
+  pose[kRingPipFlex] = 45 * deg;
+  pose[kLittleMcpFlex] = 50 * deg;
+  pose[kLittlePipFlex] = 60 * deg;
+  pose[kLittleDipFlex] = 30 * deg;
+  return pose;
+}
+
+// Median wall time of `repeats` calls, in milliseconds.
+template <typename F>
+double MedianMs(int repeats, F&& f) {
+  std::vector<double> ms;
+  for (int i = 0; i < repeats; ++i) {
+    const auto t0 = std::chrono::steady_clock::now();
+    f();
+    ms.push_back(std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count());
+  }
+  std::nth_element(ms.begin(), ms.begin() + ms.size() / 2, ms.end());
+  return ms[ms.size() / 2];
+}
+
+void TimeHsv(const DemoOptions& o, const cv::Mat& image) {
+  CpuHsvConverter cpu;
+  cv::Mat hsv;
+  cpu.Convert(image, &hsv);
+  const double cpu_ms = MedianMs(o.repeats, [&] { cpu.Convert(image, &hsv); });
+  std::cout << std::fixed << std::setprecision(3) << "HSV conversion, " << image.cols << "x"
+            << image.rows << ", median of " << o.repeats << ":\n"
+            << "  cpu:    " << cpu_ms << " ms\n";
+  const Backend backend = ParseBackend(o.backend);
+  if (backend == Backend::kCpu) return;
+  gpu::ContextOptions ctx_options = gpu::ContextOptions::FromEnvironment();
+  if (!o.device.empty()) ctx_options.device = o.device;
+  std::unique_ptr<gpu::Context> ctx;
+  try {
+    ctx = std::make_unique<gpu::Context>(ctx_options);
+  } catch (const Error& e) {
+    // --backend vulkan or a named device: the user asked for it, so its absence is an error.
+    if (backend == Backend::kVulkan || !o.device.empty()) throw;
+    std::cout << "  vulkan: unavailable (" << e.what() << ")\n";
+    return;
+  }
+  VulkanHsvConverter gpu_hsv(*ctx);  // warmed up in its constructor
+  gpu_hsv.Convert(image, &hsv);      // buffers for this size
+  double kernel_ms = 0;
+  const double vk_ms = MedianMs(o.repeats, [&] {
+    gpu_hsv.Convert(image, &hsv);
+    const auto t = gpu_hsv.LastTimings();
+    if (!t.empty()) kernel_ms = t[0].ms;
+  });
+  std::cout << "  vulkan: " << vk_ms << " ms (kernel " << kernel_ms << " ms) on " << ctx->info().name << "\n";
+}
+
+int RunDemo(const DemoOptions& o) {
+  const HandModel model = o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model);
+  const Rig rig = o.rig.empty() ? DefaultRig() : LoadRig(o.rig);
+  ParseBackend(o.backend);  // reject a bad flag before doing any work
+  std::error_code ec;
+  std::filesystem::create_directories(o.out, ec);
+  if (ec) throw Error(o.out + ": cannot create the output directory (" + ec.message() + ")");
+
+  HandKinematics hand(model);
+  hand.Update(DemoPose(model));
+  std::cout << "handtrack demo: model '" << model.name << "' (" << model.gaussians.size()
+            << " Gaussians, " << model.mesh.rest_vertices.size() << " mesh vertices), rig of "
+            << rig.cameras.size() << " cameras\n";
+  cv::Mat first_rgb;
+  for (const Camera& camera : rig.cameras) {
+    cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(48, 48, 48));
+    DrawModelOverlay(hand, camera, &image);
+    const std::string path = (std::filesystem::path(o.out) / (camera.name + ".png")).string();
+    if (!cv::imwrite(path, image)) throw Error(path + ": cannot write image");
+    std::cout << "  wrote " << path << "\n";
+    if (first_rgb.empty() && camera.kind == CameraKind::kRgb) first_rgb = image;
+  }
+  if (!first_rgb.empty()) TimeHsv(o, first_rgb);
+  return 0;
+}
+
+}  // namespace
+
+void AddDemoCommand(CLI::App& app, Run* run) {
+  auto o = std::make_shared<DemoOptions>();
+  CLI::App* cmd = app.add_subcommand(
+      "demo", "Run the main job on built-in defaults: pose the default hand in the default rig, "
+              "write each camera's view of the model, time the HSV kernel on CPU and Vulkan");
+  cmd->add_option("--out", o->out, "Directory for the images")->capture_default_str();
+  cmd->add_option("--model", o->model, "Hand model (default: the built-in config/hand_model.yaml)")
+      ->type_name("MODEL.yaml");
+  cmd->add_option("--rig", o->rig, "Camera rig (default: the built-in config/rig_default.yaml)")
+      ->type_name("RIG.yaml");
+  cmd->add_option("--backend", o->backend,
+                  "auto | cpu | vulkan. auto times Vulkan when a device opens and says so when "
+                  "none does; vulkan makes a missing device an error; cpu skips Vulkan")
+      ->capture_default_str();
+  cmd->add_option("--device", o->device,
+                  "Vulkan device: index or part of its name (default: $HANDTRACK_VULKAN_DEVICE, "
+                  "else the first hardware GPU, else lavapipe)");
+  cmd->add_option("--repeats", o->repeats, "Timing repetitions")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->callback([run, o] { *run = [o] { return RunDemo(*o); }; });
+}
+
+}  // namespace handtrack::app

@@ -1,0 +1,38 @@
+// handtrack: markerless articulated hand tracking from several RGB cameras and one depth camera,
+// after Sridhar, Oulasvirta and Theobalt, ICCV 2013. The subcommands are the contract of
+// DESIGN.md ("Command line"); every one exits 0 on success and non-zero with one line on stderr.
+#include <CLI/CLI.hpp>
+#include <iostream>
+#include <opencv2/core.hpp>
+
+#include "app/commands.h"
+#include "handtrack/error.h"
+
+int main(int argc, char** argv) {
+  CLI::App app{"handtrack: real-time markerless hand tracking from RGB and depth cameras "
+               "(Sridhar et al., ICCV 2013)",
+               "handtrack"};
+  app.set_version_flag("--version", "handtrack 0.1.0");
+  app.require_subcommand(1);
+  handtrack::app::Run run;
+  handtrack::app::AddDemoCommand(app, &run);
+  handtrack::app::AddDevicesCommand(app, &run);
+  handtrack::app::AddModelCommand(app, &run);
+  try {
+    app.parse(argc, argv);
+  } catch (const CLI::ParseError& e) {
+    return app.exit(e);
+  }
+  try {
+    return run();
+  } catch (const handtrack::Error& e) {
+    std::cerr << "handtrack: error: " << e.what() << "\n";
+    return 1;
+  } catch (const cv::Exception& e) {
+    std::cerr << "handtrack: error: OpenCV: " << e.err << "\n";
+    return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "handtrack: internal error: " << e.what() << "\n";
+    return 3;
+  }
+}

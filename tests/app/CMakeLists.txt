@@ -1,0 +1,3 @@
+handtrack_add_test(NAME app_test SOURCES cli_test.cc LIBS opencv_imgcodecs opencv_core)
+target_compile_definitions(app_test PRIVATE HANDTRACK_BINARY="$<TARGET_FILE:handtrack>")
+add_dependencies(app_test handtrack)

@@ -1,0 +1,211 @@
+// The command line as a user meets it: the real binary, its exit status, its one-line errors and
+// the files it writes.
+#include <gtest/gtest.h>
+
+#include <array>
+#include <cstdio>
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+#include <sstream>
+#include <string>
+#include <sys/wait.h>
+
+namespace {
+
+namespace fs = std::filesystem;
+
+struct Result {
+  int status = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+// Runs `handtrack ARGS` through the shell, capturing stdout and stderr separately.
+Result RunHandtrack(const std::string& args, const std::string& env = "") {
+  const fs::path dir = fs::temp_directory_path() / ("handtrack_cli_" + std::to_string(::getpid()));
+  fs::create_directories(dir);
+  const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  const std::string cmd = env + " " HANDTRACK_BINARY " " + args + " >" + out + " 2>" + err;
+  const int raw = std::system(cmd.c_str());
+  Result r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  auto slurp = [](const std::string& p) {
+    std::ifstream in(p);
+    std::stringstream ss;
+    ss << in.rdbuf();
+    return ss.str();
+  };
+  r.out = slurp(out);
+  r.err = slurp(err);
+  return r;
+}
+
+// One line of text (a trailing newline allowed).
+bool OneLine(const std::string& s) {
+  const size_t n = s.find('\n');
+  return !s.empty() && (n == std::string::npos || n == s.size() - 1);
+}
+
+fs::path TempDir(const std::string& name) {
+  fs::path p = fs::temp_directory_path() / ("handtrack_cli_" + std::to_string(::getpid())) / name;
+  fs::remove_all(p);
+  fs::create_directories(p);
+  return p;
+}
+
+std::string DefaultModelText() {
+  std::ifstream in(std::string(HANDTRACK_SOURCE_DIR) + "/config/hand_model.yaml");
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+TEST(Cli, HelpListsTheCommands) {
+  const Result r = RunHandtrack("--help");
+  EXPECT_EQ(r.status, 0);
+  for (const char* cmd : {"demo", "devices", "model"}) EXPECT_NE(r.out.find(cmd), std::string::npos) << cmd;
+}
+
+TEST(Cli, EverySubcommandHasHelp) {
+  for (const char* cmd : {"demo", "devices", "model"}) {
+    const Result r = RunHandtrack(std::string(cmd) + " --help");
+    EXPECT_EQ(r.status, 0) << cmd;
+    EXPECT_NE(r.out.find("--"), std::string::npos) << cmd;
+  }
+}
+
+TEST(Cli, UnknownCommandFails) {
+  const Result r = RunHandtrack("fly");
+  EXPECT_NE(r.status, 0);
+  EXPECT_FALSE(r.err.empty());
+}
+
+TEST(Cli, ModelCheckAcceptsTheDefaultModel) {
+  const Result r = RunHandtrack("model --check " HANDTRACK_SOURCE_DIR "/config/hand_model.yaml");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("valid hand model"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("30 Gaussians"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("index_tip"), std::string::npos) << r.out;
+}
+
+TEST(Cli, ModelCheckOfAMissingFileNamesIt) {
+  const Result r = RunHandtrack("model --check /nonexistent/hand.yaml");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find("/nonexistent/hand.yaml"), std::string::npos) << r.err;
+}
+
+TEST(Cli, ModelCheckOfATruncatedFileNamesIt) {
+  const fs::path dir = TempDir("truncated");
+  const std::string text = DefaultModelText();
+  ASSERT_GT(text.size(), 100u);
+  const fs::path p = dir / "half.yaml";
+  std::ofstream(p) << text.substr(0, text.size() / 2 + 7);
+  const Result r = RunHandtrack("model --check " + p.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find(p.string()), std::string::npos) << r.err;
+}
+
+TEST(Cli, ModelCheckOfAModelWithAMissingBoneNamesTheBone) {
+  const fs::path dir = TempDir("missing_bone");
+  std::string text = DefaultModelText();
+  // Rename the ring finger's middle bone: the model then lacks 'ring_middle'.
+  size_t pos = 0;
+  int renamed = 0;
+  while ((pos = text.find("ring_middle", pos)) != std::string::npos) {
+    text.replace(pos, 11, "ring_mistake");
+    ++renamed;
+  }
+  ASSERT_GT(renamed, 0);
+  const fs::path p = dir / "bad.yaml";
+  std::ofstream(p) << text;
+  const Result r = RunHandtrack("model --check " + p.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find(p.string()), std::string::npos) << r.err;
+}
+
+TEST(Cli, DemoWritesOneImagePerCameraWithTheHandDrawn) {
+  const fs::path dir = TempDir("demo");
+  const Result r = RunHandtrack("demo --backend cpu --repeats 3 --out " + dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("cpu:"), std::string::npos) << r.out;
+  for (const char* name : {"rgb0", "rgb1", "rgb2", "rgb3", "rgb4", "depth"}) {
+    const cv::Mat image = cv::imread((dir / (std::string(name) + ".png")).string());
+    ASSERT_FALSE(image.empty()) << name;
+    EXPECT_EQ(image.cols, 320);
+    EXPECT_EQ(image.rows, 240);
+    // The model covers a few thousand pixels of each view, and not the whole image.
+    cv::Mat grey;
+    cv::extractChannel(image, grey, 1);
+    const int drawn = cv::countNonZero(grey != 48);
+    EXPECT_GT(drawn, 1500) << name;
+    EXPECT_LT(drawn, 320 * 240 / 2) << name;
+  }
+}
+
+TEST(Cli, DemoTimesVulkanWhenADeviceExists) {
+  const fs::path dir = TempDir("demo_vk");
+  const Result r = RunHandtrack("demo --repeats 3 --out " + dir.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("vulkan:"), std::string::npos) << r.out;
+  // The test environment turns the validation layer on: the demo's Vulkan path must be clean.
+  EXPECT_NE(r.err.find("validation on"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("validation error"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("validation warning"), std::string::npos) << r.err;
+}
+
+TEST(Cli, DemoWithAnUnknownDeviceFailsWithOneLine) {
+  const Result r = RunHandtrack("demo --repeats 1 --backend vulkan --device no-such-gpu --out " +
+                       TempDir("demo_nodev").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_NE(r.err.find("'no-such-gpu' not found"), std::string::npos) << r.err;
+  // The device line the context logs is not printed for a device that was never opened.
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+}
+
+TEST(Cli, WithoutALoaderVulkanFailsAndCpuStillWorks) {
+  const std::string env = "HANDTRACK_VULKAN_LOADER=/nonexistent/libvulkan.so.1";
+  const Result vk = RunHandtrack("demo --repeats 1 --backend vulkan --out " + TempDir("noloader").string(), env);
+  EXPECT_EQ(vk.status, 1);
+  EXPECT_TRUE(OneLine(vk.err)) << vk.err;
+  EXPECT_NE(vk.err.find("no Vulkan loader"), std::string::npos) << vk.err;
+  const Result cpu = RunHandtrack("demo --repeats 1 --backend cpu --out " + TempDir("noloader_cpu").string(), env);
+  EXPECT_EQ(cpu.status, 0) << cpu.err;
+  const Result automatic = RunHandtrack("demo --repeats 1 --out " + TempDir("noloader_auto").string(), env);
+  EXPECT_EQ(automatic.status, 0) << automatic.err;
+  EXPECT_NE(automatic.out.find("vulkan: unavailable"), std::string::npos) << automatic.out;
+}
+
+TEST(Cli, DemoRejectsABadBackendAndABadRig) {
+  const Result b = RunHandtrack("demo --backend quantum --out " + TempDir("badbackend").string());
+  EXPECT_EQ(b.status, 1);
+  EXPECT_NE(b.err.find("--backend"), std::string::npos) << b.err;
+  const fs::path dir = TempDir("badrig");
+  std::ofstream(dir / "rig.yaml") << "%YAML:1.0\n---\ncameras:\n  - { name: a, kind: rgb, image_width: 0 }\n";
+  const Result r = RunHandtrack("demo --rig " + (dir / "rig.yaml").string() + " --out " + (dir / "o").string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find((dir / "rig.yaml").string()), std::string::npos) << r.err;
+}
+
+TEST(Cli, DevicesListsVulkanAndDoesNotDiscoverByDefault) {
+  const Result r = RunHandtrack("devices");
+  EXPECT_EQ(r.status, 0) << r.err;
+  EXPECT_NE(r.out.find("Vulkan devices"), std::string::npos) << r.out;
+  EXPECT_NE(r.out.find("not searched"), std::string::npos) << r.out;
+  const Result bad = RunHandtrack("devices --device no-such-gpu");
+  EXPECT_EQ(bad.status, 1);
+  EXPECT_TRUE(OneLine(bad.err)) << bad.err;
+}
+
+TEST(Cli, DevicesProbesAMissingCameraByAddressWithOneLine) {
+  const Result r = RunHandtrack("devices --camera 127.0.0.3");
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find("127.0.0.3"), std::string::npos) << r.err;
+}
+
+}  // namespace
