@@ -7,6 +7,8 @@
 // them and suppressed below. Leaks in handtrack's own code are still reported.
 #include <dlfcn.h>
 
+#include <initializer_list>
+
 namespace {
 
 struct KeepVulkanLibrariesLoaded {

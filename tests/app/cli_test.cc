@@ -2,57 +2,21 @@
 // the files it writes.
 #include <gtest/gtest.h>
 
-#include <array>
-#include <cstdio>
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
 #include <string>
-#include <sys/wait.h>
+
+#include "app/cli_util.h"
 
 namespace {
 
 namespace fs = std::filesystem;
-
-struct Result {
-  int status = -1;
-  std::string out;  // stdout
-  std::string err;  // stderr
-};
-
-// Runs `handtrack ARGS` through the shell, capturing stdout and stderr separately.
-Result RunHandtrack(const std::string& args, const std::string& env = "") {
-  const fs::path dir = fs::temp_directory_path() / ("handtrack_cli_" + std::to_string(::getpid()));
-  fs::create_directories(dir);
-  const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
-  const std::string cmd = env + " " HANDTRACK_BINARY " " + args + " >" + out + " 2>" + err;
-  const int raw = std::system(cmd.c_str());
-  Result r;
-  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
-  auto slurp = [](const std::string& p) {
-    std::ifstream in(p);
-    std::stringstream ss;
-    ss << in.rdbuf();
-    return ss.str();
-  };
-  r.out = slurp(out);
-  r.err = slurp(err);
-  return r;
-}
-
-// One line of text (a trailing newline allowed).
-bool OneLine(const std::string& s) {
-  const size_t n = s.find('\n');
-  return !s.empty() && (n == std::string::npos || n == s.size() - 1);
-}
-
-fs::path TempDir(const std::string& name) {
-  fs::path p = fs::temp_directory_path() / ("handtrack_cli_" + std::to_string(::getpid())) / name;
-  fs::remove_all(p);
-  fs::create_directories(p);
-  return p;
-}
+using handtrack::testing::OneLine;
+using handtrack::testing::RunHandtrack;
+using handtrack::testing::TempDir;
+using Result = handtrack::testing::CliResult;
 
 std::string DefaultModelText() {
   std::ifstream in(std::string(HANDTRACK_SOURCE_DIR) + "/config/hand_model.yaml");

@@ -1,0 +1,60 @@
+#pragma once
+
+// Running the real handtrack binary from a test: exit status, stdout and stderr apart.
+#include <sys/wait.h>
+#include <unistd.h>
+
+#include <cstdlib>
+#include <filesystem>
+#include <fstream>
+#include <sstream>
+#include <string>
+
+namespace handtrack::testing {
+
+struct CliResult {
+  int status = -1;
+  std::string out;  // stdout
+  std::string err;  // stderr
+};
+
+inline std::filesystem::path CliScratchDir() {
+  return std::filesystem::temp_directory_path() / ("handtrack_cli_" + std::to_string(::getpid()));
+}
+
+inline std::string Slurp(const std::filesystem::path& p) {
+  std::ifstream in(p);
+  std::stringstream ss;
+  ss << in.rdbuf();
+  return ss.str();
+}
+
+// Runs `[env] handtrack ARGS` through the shell.
+inline CliResult RunHandtrack(const std::string& args, const std::string& env = "") {
+  const std::filesystem::path dir = CliScratchDir();
+  std::filesystem::create_directories(dir);
+  const std::string out = (dir / "stdout").string(), err = (dir / "stderr").string();
+  const std::string cmd = env + " " HANDTRACK_BINARY " " + args + " >" + out + " 2>" + err;
+  const int raw = std::system(cmd.c_str());
+  CliResult r;
+  r.status = WIFEXITED(raw) ? WEXITSTATUS(raw) : 128 + WTERMSIG(raw);
+  r.out = Slurp(out);
+  r.err = Slurp(err);
+  return r;
+}
+
+// One line of text (a trailing newline allowed).
+inline bool OneLine(const std::string& s) {
+  const size_t n = s.find('\n');
+  return !s.empty() && (n == std::string::npos || n == s.size() - 1);
+}
+
+// A fresh empty directory under the scratch directory.
+inline std::filesystem::path TempDir(const std::string& name) {
+  std::filesystem::path p = CliScratchDir() / name;
+  std::filesystem::remove_all(p);
+  std::filesystem::create_directories(p);
+  return p;
+}
+
+}  // namespace handtrack::testing
