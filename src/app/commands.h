@@ -14,5 +14,6 @@ using Run = std::function<int()>;
 void AddDemoCommand(CLI::App& app, Run* run);
 void AddDevicesCommand(CLI::App& app, Run* run);
 void AddModelCommand(CLI::App& app, Run* run);
+void AddEvalCommand(CLI::App& app, Run* run);
 
 }  // namespace handtrack::app

@@ -18,6 +18,7 @@ int main(int argc, char** argv) {
   handtrack::app::AddDemoCommand(app, &run);
   handtrack::app::AddDevicesCommand(app, &run);
   handtrack::app::AddModelCommand(app, &run);
+  handtrack::app::AddEvalCommand(app, &run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
