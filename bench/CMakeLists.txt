@@ -7,3 +7,6 @@ endfunction()
 
 handtrack_add_bench(hsv_bench hsv_bench.cc)
 target_link_libraries(hsv_bench PRIVATE handtrack_generative opencv_imgproc)
+
+handtrack_add_bench(render_bench render_bench.cc)
+target_link_libraries(render_bench PRIVATE handtrack_render)
