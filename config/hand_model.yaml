@@ -15,8 +15,9 @@
 #   name               free text
 #   handedness         right | left
 #   units              mm (the only unit)
-#   palm_centre        palm-centre site (Dexter 1's sixth point) in the palm frame; also the centre
-#                      of the palm's skin slab
+#   palm_centre        palm-centre site (Dexter 1's sixth point) in the palm frame
+#   palm_slab_centre   optional: centre of the palm's skin slab (default: palm_centre); a fitted
+#                      model moves its palm-centre site without moving its skin
 #   palm_half_extents  half width (x), half length (y), half thickness (z) of that slab
 #   skin_rgb           mean skin colour for rendering, each channel in [0, 1]
 #   bones              the skeleton, 16 bones with exactly these names; each:

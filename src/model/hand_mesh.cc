@@ -55,10 +55,10 @@ void Append(const PoledSurface& s, HandMesh* mesh) {
 // sgn(t)|t|^e, the signed power of the superquadric parametrisation.
 double SignedPow(double t, double e) { return std::copysign(std::pow(std::abs(t), e), t); }
 
-// The palm: a superellipsoid centred at palm_centre, its poles along the palmar normal (z),
+// The palm: a superellipsoid centred at palm_slab_centre, its poles along the palmar normal (z),
 // rigidly attached to the palm bone.
 PoledSurface PalmSlab(const HandModel& model) {
-  const Eigen::Vector3d c = model.palm_centre;
+  const Eigen::Vector3d c = model.palm_slab_centre;
   const Eigen::Vector3d h = model.palm_half_extents;
   HandMesh::Skin rigid;
   rigid.bone = {0, -1};

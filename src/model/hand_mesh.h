@@ -25,7 +25,7 @@ struct HandMesh {
 };
 
 // Builds the procedural mesh of `model` (roughly 1500-2000 vertices): a closed rounded slab for the
-// palm (a superellipsoid centred at palm_centre with palm_half_extents) and a closed capsule per
+// palm (a superellipsoid centred at palm_slab_centre with palm_half_extents) and a closed capsule per
 // finger bone, blended into the parent bone near each joint. It follows the model's bone lengths
 // and radii, so a fitted model gets a fitted mesh. Each part is a separate closed surface.
 HandMesh BuildHandMesh(const HandModel& model);

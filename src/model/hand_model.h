@@ -61,6 +61,10 @@ struct HandModel {
   std::array<ParamLimit, kNumParams> limits{};
   std::vector<ModelGaussian> gaussians;                 // 30 in the default model
   Eigen::Vector3d palm_centre = Eigen::Vector3d::Zero();// palm-centre site in the palm frame, mm
+  // Centre of the palm's skin slab (the mesh), palm frame, mm. The same point as palm_centre in
+  // the default model, but a person's annotated palm centre (a point on the skin seen by the
+  // depth camera) need not be the slab's centre: fitting moves the site, not the skin.
+  Eigen::Vector3d palm_slab_centre = Eigen::Vector3d::Zero();
   // Tip bone of each finger (thumb..little); the fingertip site is (0, length, 0) in its frame.
   std::array<int, kNumFingers> tip_bone{};
   // Palm skin: half extents of the rounded slab in the palm frame (x: width, y: length from the

@@ -275,6 +275,9 @@ void ReadHeader(const cv::FileNode& root, const std::string& source, HandModel* 
 
 void ReadPalm(const cv::FileNode& root, const std::string& source, HandModel* model) {
   model->palm_centre = yaml::ReadVector3(root, "palm_centre", source);
+  model->palm_slab_centre = root["palm_slab_centre"].empty()
+                                ? model->palm_centre
+                                : yaml::ReadVector3(root, "palm_slab_centre", source);
   model->palm_half_extents = yaml::ReadVector3(root, "palm_half_extents", source);
   if (model->palm_half_extents.minCoeff() <= 0) {
     throw Error(source + ": palm_half_extents: must be > 0");
@@ -376,6 +379,7 @@ void SaveHandModel(const HandModel& model, const std::string& path) {
   fs << "format_version" << kFormatVersion << "name" << model.name << "handedness"
      << (model.handedness == Handedness::kRight ? "right" : "left") << "units" << "mm";
   yaml::WriteVector3(fs, "palm_centre", model.palm_centre);
+  yaml::WriteVector3(fs, "palm_slab_centre", model.palm_slab_centre);
   yaml::WriteVector3(fs, "palm_half_extents", model.palm_half_extents);
   yaml::WriteVector3(fs, "skin_rgb", model.skin_rgb);
   WriteBones(fs, model);

@@ -675,6 +675,7 @@ HandModel ApplyProportions(const HandModel& base, const HandProportions& p, bool
     g.sigma *= s;
   }
   model.palm_centre *= s;
+  model.palm_slab_centre *= s;
   model.palm_half_extents *= s;
   // Per finger: the phalanges lengthen along their axes; the joint where the finger meets the
   // palm stays where the palm puts it.
@@ -699,7 +700,9 @@ HandModel ApplyProportions(const HandModel& base, const HandProportions& p, bool
     if (g.bone == 0) g.offset.x() *= w;
   }
   model.palm_centre.x() *= w;
+  model.palm_slab_centre.x() *= w;
   model.palm_half_extents.x() *= w;
+  // The offset moves the palm-centre site only (where the annotation puts it), not the skin.
   model.palm_centre += p.palm_centre_offset_mm;
   if (rebuild_mesh) model.mesh = BuildHandMesh(model);
   return model;

@@ -145,7 +145,7 @@ TEST(HandMesh, PalmVerticesLieInsideThePalmSlab) {
   const HandModel model = DefaultHandModel();
   for (size_t i = 0; i < model.mesh.rest_vertices.size(); ++i) {
     if (model.mesh.skin[i].bone[0] != 0) continue;
-    const Eigen::Vector3d d = model.mesh.rest_vertices[i].cast<double>() - model.palm_centre;
+    const Eigen::Vector3d d = model.mesh.rest_vertices[i].cast<double>() - model.palm_slab_centre;
     EXPECT_LE((d.cwiseAbs() - model.palm_half_extents).maxCoeff(), 1e-3);
   }
 }

@@ -75,6 +75,7 @@ void ExpectModelsEqual(const HandModel& a, const HandModel& b, double tol) {
     EXPECT_NEAR(x.weight, y.weight, tol) << i;
   }
   EXPECT_LE((a.palm_centre - b.palm_centre).norm(), tol);
+  EXPECT_LE((a.palm_slab_centre - b.palm_slab_centre).norm(), tol);
   EXPECT_LE((a.palm_half_extents - b.palm_half_extents).norm(), tol);
   EXPECT_LE((a.skin_rgb - b.skin_rgb).norm(), tol);
   EXPECT_EQ(a.tip_bone, b.tip_bone);

@@ -59,6 +59,18 @@ TEST(ApplyProportions, ScalesLengthsAndRebuildsTheMesh) {
   EXPECT_GT(scaled.mesh.rest_vertices[0].norm(), base.mesh.rest_vertices[0].norm());
 }
 
+TEST(ApplyProportions, PalmCentreOffsetMovesTheSiteNotTheSkin) {
+  const HandModel base = DefaultHandModel();
+  HandProportions p;
+  p.palm_centre_offset_mm = Eigen::Vector3d(0, 18, -6);
+  const HandModel moved = ApplyProportions(base, p);
+  EXPECT_NEAR((moved.palm_centre - base.palm_centre - p.palm_centre_offset_mm).norm(), 0, 1e-9);
+  EXPECT_NEAR((moved.palm_slab_centre - base.palm_slab_centre).norm(), 0, 1e-9);
+  for (size_t i = 0; i < base.mesh.rest_vertices.size(); ++i) {
+    ASSERT_LT((moved.mesh.rest_vertices[i] - base.mesh.rest_vertices[i]).norm(), 1e-6) << i;
+  }
+}
+
 // Generated with the default model scaled by 1.07, fitted from the default model.
 TEST(Replay, SyntheticRoundTripRecoversScaleAndSites) {
   const HandModel base = DefaultHandModel();
