@@ -14,6 +14,8 @@ using Run = std::function<int()>;
 void AddDemoCommand(CLI::App& app, Run* run);
 void AddDevicesCommand(CLI::App& app, Run* run);
 void AddModelCommand(CLI::App& app, Run* run);
+void AddSynthCommand(CLI::App& app, Run* run);
 void AddEvalCommand(CLI::App& app, Run* run);
+void AddViewCommand(CLI::App& app, Run* run);
 
 }  // namespace handtrack::app

@@ -1,6 +1,7 @@
 // handtrack demo: the main job on built-in defaults. It grows with the pipeline; today it poses the
-// default hand model in the default rig, writes what every camera sees of the model (projected
-// Gaussians and skeleton), and times the HSV conversion kernel on the CPU and on Vulkan.
+// default hand model in the default rig and writes what every camera sees of the model (projected
+// Gaussians and skeleton), synthesises a short default sequence and writes its mosaics, and times
+// the HSV conversion kernel on the CPU and on Vulkan.
 #include <algorithm>
 #include <chrono>
 #include <filesystem>
@@ -11,6 +12,8 @@
 
 #include "app/commands.h"
 #include "app/overlay.h"
+#include "app/synth.h"
+#include "app/view.h"
 #include "generative/hsv_image.h"
 #include "gpu/backend.h"
 #include "gpu/context.h"
@@ -29,6 +32,8 @@ struct DemoOptions {
   std::string backend = "auto";
   std::string device;
   int repeats = 200;
+  std::string motion = "fingerwave";
+  int frames = 50;
 };
 
 // A relaxed open right hand, palm toward the depth camera, fingers up, in the rig's workspace.
@@ -94,12 +99,29 @@ void TimeHsv(const DemoOptions& o, const cv::Mat& image) {
   std::cout << "  vulkan: " << vk_ms << " ms (kernel " << kernel_ms << " ms) on " << ctx->info().name << "\n";
 }
 
+// A short default sequence in DIR/sequence (the demo owns that folder and rewrites it) and its
+// mosaics with the ground truth drawn in, in DIR/mosaics.
+void SynthesiseAndView(const DemoOptions& o) {
+  SynthOptions synth;
+  synth.motion = o.motion;
+  synth.frames = o.frames;
+  synth.out = (std::filesystem::path(o.out) / "sequence").string();
+  synth.model = o.model;
+  synth.rig = o.rig;
+  synth.force = true;
+  RunSynth(synth);
+  ViewOptions view;
+  view.dir = synth.out;
+  view.out = (std::filesystem::path(o.out) / "mosaics").string();
+  RunView(view);
+}
+
 int RunDemo(const DemoOptions& o) {
   const HandModel model = o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model);
   const Rig rig = o.rig.empty() ? DefaultRig() : LoadRig(o.rig);
   ParseBackend(o.backend);  // reject a bad flag before doing any work
   std::error_code ec;
-  std::filesystem::create_directories(o.out, ec);
+  std::filesystem::create_directories(std::filesystem::path(o.out) / "model", ec);
   if (ec) throw Error(o.out + ": cannot create the output directory (" + ec.message() + ")");
 
   HandKinematics hand(model);
@@ -111,12 +133,13 @@ int RunDemo(const DemoOptions& o) {
   for (const Camera& camera : rig.cameras) {
     cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(48, 48, 48));
     DrawModelOverlay(hand, camera, &image);
-    const std::string path = (std::filesystem::path(o.out) / (camera.name + ".png")).string();
+    const std::string path = (std::filesystem::path(o.out) / "model" / (camera.name + ".png")).string();
     if (!cv::imwrite(path, image)) throw Error(path + ": cannot write image");
     std::cout << "  wrote " << path << "\n";
     if (first_rgb.empty() && camera.kind == CameraKind::kRgb) first_rgb = image;
   }
-  if (!first_rgb.empty()) TimeHsv(o, first_rgb);
+  if (!first_rgb.empty()) TimeHsv(o, first_rgb);  // first: a bad --device fails before the long part
+  SynthesiseAndView(o);
   return 0;
 }
 
@@ -125,9 +148,10 @@ int RunDemo(const DemoOptions& o) {
 void AddDemoCommand(CLI::App& app, Run* run) {
   auto o = std::make_shared<DemoOptions>();
   CLI::App* cmd = app.add_subcommand(
-      "demo", "Run the main job on built-in defaults: pose the default hand in the default rig, "
-              "write each camera's view of the model, time the HSV kernel on CPU and Vulkan");
-  cmd->add_option("--out", o->out, "Directory for the images")->capture_default_str();
+      "demo", "Run the main job on built-in defaults: pose the default hand in the default rig and "
+              "write each camera's view of the model (DIR/model), synthesise a short sequence "
+              "(DIR/sequence) and write its mosaics (DIR/mosaics), time the HSV kernel on CPU and Vulkan");
+  cmd->add_option("--out", o->out, "Output directory (DIR)")->capture_default_str();
   cmd->add_option("--model", o->model, "Hand model (default: the built-in config/hand_model.yaml)")
       ->type_name("MODEL.yaml");
   cmd->add_option("--rig", o->rig, "Camera rig (default: the built-in config/rig_default.yaml)")
@@ -140,6 +164,8 @@ void AddDemoCommand(CLI::App& app, Run* run) {
                   "Vulkan device: index or part of its name (default: $HANDTRACK_VULKAN_DEVICE, "
                   "else the first hardware GPU, else lavapipe)");
   cmd->add_option("--repeats", o->repeats, "Timing repetitions")->check(CLI::PositiveNumber)->capture_default_str();
+  cmd->add_option("--motion", o->motion, "Motion of the synthesised sequence (see synth --help)")->capture_default_str();
+  cmd->add_option("--frames", o->frames, "Frames of the synthesised sequence")->check(CLI::PositiveNumber)->capture_default_str();
   cmd->callback([run, o] { *run = [o] { return RunDemo(*o); }; });
 }
 

@@ -18,7 +18,9 @@ int main(int argc, char** argv) {
   handtrack::app::AddDemoCommand(app, &run);
   handtrack::app::AddDevicesCommand(app, &run);
   handtrack::app::AddModelCommand(app, &run);
+  handtrack::app::AddSynthCommand(app, &run);
   handtrack::app::AddEvalCommand(app, &run);
+  handtrack::app::AddViewCommand(app, &run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

@@ -93,11 +93,11 @@ TEST(Cli, ModelCheckOfAModelWithAMissingBoneNamesTheBone) {
 
 TEST(Cli, DemoWritesOneImagePerCameraWithTheHandDrawn) {
   const fs::path dir = TempDir("demo");
-  const Result r = RunHandtrack("demo --backend cpu --repeats 3 --out " + dir.string());
+  const Result r = RunHandtrack("demo --backend cpu --repeats 3 --frames 3 --out " + dir.string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("cpu:"), std::string::npos) << r.out;
   for (const char* name : {"rgb0", "rgb1", "rgb2", "rgb3", "rgb4", "depth"}) {
-    const cv::Mat image = cv::imread((dir / (std::string(name) + ".png")).string());
+    const cv::Mat image = cv::imread((dir / "model" / (std::string(name) + ".png")).string());
     ASSERT_FALSE(image.empty()) << name;
     EXPECT_EQ(image.cols, 320);
     EXPECT_EQ(image.rows, 240);
@@ -108,11 +108,18 @@ TEST(Cli, DemoWritesOneImagePerCameraWithTheHandDrawn) {
     EXPECT_GT(drawn, 1500) << name;
     EXPECT_LT(drawn, 320 * 240 / 2) << name;
   }
+  // The synthesised sequence and one mosaic per frame.
+  EXPECT_TRUE(fs::exists(dir / "sequence" / "frames.csv"));
+  for (const char* f : {"000000.png", "000001.png", "000002.png"}) {
+    EXPECT_FALSE(cv::imread((dir / "mosaics" / f).string()).empty()) << f;
+  }
+  // Run again into the same directory: the demo rewrites its own sequence.
+  EXPECT_EQ(RunHandtrack("demo --backend cpu --repeats 1 --frames 2 --out " + dir.string()).status, 0);
 }
 
 TEST(Cli, DemoTimesVulkanWhenADeviceExists) {
   const fs::path dir = TempDir("demo_vk");
-  const Result r = RunHandtrack("demo --repeats 3 --out " + dir.string());
+  const Result r = RunHandtrack("demo --repeats 3 --frames 1 --out " + dir.string());
   ASSERT_EQ(r.status, 0) << r.err;
   EXPECT_NE(r.out.find("vulkan:"), std::string::npos) << r.out;
   // The test environment turns the validation layer on: the demo's Vulkan path must be clean.
@@ -122,7 +129,7 @@ TEST(Cli, DemoTimesVulkanWhenADeviceExists) {
 }
 
 TEST(Cli, DemoWithAnUnknownDeviceFailsWithOneLine) {
-  const Result r = RunHandtrack("demo --repeats 1 --backend vulkan --device no-such-gpu --out " +
+  const Result r = RunHandtrack("demo --repeats 1 --frames 1 --backend vulkan --device no-such-gpu --out " +
                        TempDir("demo_nodev").string());
   EXPECT_EQ(r.status, 1);
   EXPECT_NE(r.err.find("'no-such-gpu' not found"), std::string::npos) << r.err;
@@ -132,13 +139,13 @@ TEST(Cli, DemoWithAnUnknownDeviceFailsWithOneLine) {
 
 TEST(Cli, WithoutALoaderVulkanFailsAndCpuStillWorks) {
   const std::string env = "HANDTRACK_VULKAN_LOADER=/nonexistent/libvulkan.so.1";
-  const Result vk = RunHandtrack("demo --repeats 1 --backend vulkan --out " + TempDir("noloader").string(), env);
+  const Result vk = RunHandtrack("demo --repeats 1 --frames 1 --backend vulkan --out " + TempDir("noloader").string(), env);
   EXPECT_EQ(vk.status, 1);
   EXPECT_TRUE(OneLine(vk.err)) << vk.err;
   EXPECT_NE(vk.err.find("no Vulkan loader"), std::string::npos) << vk.err;
-  const Result cpu = RunHandtrack("demo --repeats 1 --backend cpu --out " + TempDir("noloader_cpu").string(), env);
+  const Result cpu = RunHandtrack("demo --repeats 1 --frames 1 --backend cpu --out " + TempDir("noloader_cpu").string(), env);
   EXPECT_EQ(cpu.status, 0) << cpu.err;
-  const Result automatic = RunHandtrack("demo --repeats 1 --out " + TempDir("noloader_auto").string(), env);
+  const Result automatic = RunHandtrack("demo --repeats 1 --frames 1 --out " + TempDir("noloader_auto").string(), env);
   EXPECT_EQ(automatic.status, 0) << automatic.err;
   EXPECT_NE(automatic.out.find("vulkan: unavailable"), std::string::npos) << automatic.out;
 }

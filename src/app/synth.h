@@ -1,0 +1,31 @@
+#pragma once
+
+#include <cstdint>
+#include <string>
+
+namespace handtrack::app {
+
+// What `handtrack synth` renders; the flags of the command, also used by `handtrack demo`.
+struct SynthOptions {
+  std::string motion;
+  int frames = 0;  // 0: 150 for a procedural motion, the whole trajectory for a replay
+  uint64_t seed = 1;
+  double fps = 25.0;
+  int cameras = 0;  // 0: every RGB camera of the rig
+  double hand_scale = 1.0;
+  double rgb_noise = -1.0;    // < 0: the renderer's default
+  double depth_noise = -1.0;  // < 0: the renderer's default
+  bool no_noise = false;
+  int motion_blur = 1;
+  bool no_forearm = false;
+  bool force = false;
+  std::string out;
+  std::string model;
+  std::string rig;
+};
+
+// Renders the sequence into o.out (the dataset layout of DESIGN.md). Returns the exit status;
+// throws handtrack::Error on bad input before anything is written.
+int RunSynth(const SynthOptions& o);
+
+}  // namespace handtrack::app

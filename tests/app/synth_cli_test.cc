@@ -1,0 +1,146 @@
+// handtrack synth and view as a user meets them: datasets written, refused, replayed, looked at.
+#include <gtest/gtest.h>
+
+#include <filesystem>
+#include <fstream>
+#include <opencv2/imgcodecs.hpp>
+
+#include "app/cli_util.h"
+#include "io/dataset.h"
+#include "io/pos3d.h"
+#include "model/model_io.h"
+#include "test_data.h"
+
+namespace handtrack {
+namespace {
+
+namespace fs = std::filesystem;
+using testing::OneLine;
+using testing::RunHandtrack;
+using testing::TempDir;
+
+TEST(SynthCli, WritesAReadableDatasetWithGroundTruth) {
+  const fs::path out = TempDir("synth_ok") / "seq";
+  const auto r = RunHandtrack("synth --motion flexex1 --frames 4 --cameras 2 --seed 3 --out " + out.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  DatasetReader reader;
+  reader.Open(out.string());
+  EXPECT_EQ(reader.frame_count(), 4);
+  EXPECT_EQ(reader.rig().RgbCameraIndices().size(), 2u);
+  ASSERT_TRUE(reader.has_depth());
+  const FrameSet f = reader.ReadFrame(3);
+  ASSERT_EQ(f.rgb.size(), 2u);
+  EXPECT_EQ(f.rgb[0].size(), cv::Size(320, 240));
+  EXPECT_EQ(f.depth.type(), CV_16UC1);
+  EXPECT_GT(cv::countNonZero(f.depth), 1000);
+  EXPECT_EQ(reader.ReadPos3DAnnotations().size(), 4u);
+  EXPECT_EQ(reader.ReadPoseAnnotations().size(), 4u);
+  ASSERT_TRUE(reader.hand_model_path().has_value());
+  EXPECT_NO_THROW(LoadHandModel(*reader.hand_model_path()));
+  EXPECT_TRUE(fs::exists(out / "background" / "rgb0.png"));
+  // Scoring the ground truth against itself is exact.
+  const auto e = RunHandtrack("eval --gt " + (out / "annotations/Pos3D.txt").string() + " --poses " +
+                              (out / "annotations/pose.csv").string());
+  EXPECT_NE(e.status, 0) << "pose.csv has no sites: eval must refuse it, not score zeros";
+}
+
+TEST(SynthCli, IsDeterministicForASeed) {
+  const fs::path a = TempDir("synth_det") / "a", b = TempDir("synth_det2") / "b";
+  ASSERT_EQ(RunHandtrack("synth --motion random --frames 2 --cameras 1 --seed 9 --out " + a.string()).status, 0);
+  ASSERT_EQ(RunHandtrack("synth --motion random --frames 2 --cameras 1 --seed 9 --out " + b.string()).status, 0);
+  for (const char* file : {"rgb/rgb0/000001.png", "depth/000001.png", "annotations/Pos3D.txt"}) {
+    EXPECT_EQ(testing::Slurp(a / file), testing::Slurp(b / file)) << file;
+  }
+}
+
+TEST(SynthCli, HandScaleIsInTheWrittenModel) {
+  const fs::path out = TempDir("synth_scale") / "seq";
+  ASSERT_EQ(RunHandtrack("synth --motion abdadd --frames 1 --cameras 1 --hand-scale 1.1 --out " + out.string()).status, 0);
+  const HandModel rendered = LoadHandModel((out / "hand_model.yaml").string());
+  const HandModel base = DefaultHandModel();
+  const int b = base.FindBone("middle_proximal");
+  EXPECT_NEAR(rendered.bones[b].length / base.bones[b].length, 1.1, 1e-6);
+}
+
+TEST(SynthCli, RefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFiles) {
+  const fs::path out = TempDir("synth_force");
+  std::ofstream(out / "notes.txt") << "mine";
+  const auto refused = RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --out " + out.string());
+  EXPECT_EQ(refused.status, 1);
+  EXPECT_TRUE(OneLine(refused.err)) << refused.err;
+  EXPECT_NE(refused.err.find(out.string()), std::string::npos) << refused.err;
+  const auto forced = RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --force --out " + out.string());
+  ASSERT_EQ(forced.status, 0) << forced.err;
+  EXPECT_EQ(testing::Slurp(out / "notes.txt"), "mine");
+  EXPECT_TRUE(fs::exists(out / "frames.csv"));
+}
+
+TEST(SynthCli, BadInputIsOneLineNamingIt) {
+  const fs::path dir = TempDir("synth_bad");
+  const auto unknown = RunHandtrack("synth --motion moonwalk --out " + (dir / "a").string());
+  EXPECT_EQ(unknown.status, 1);
+  EXPECT_TRUE(OneLine(unknown.err)) << unknown.err;
+  EXPECT_NE(unknown.err.find("moonwalk"), std::string::npos) << unknown.err;
+  EXPECT_FALSE(fs::exists(dir / "a")) << "nothing is written on bad input";
+
+  const auto missing = RunHandtrack("synth --motion dexter1:/nonexistent/Pos3D.txt --out " + (dir / "b").string());
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_NE(missing.err.find("/nonexistent/Pos3D.txt"), std::string::npos) << missing.err;
+
+  std::ofstream(dir / "bad.txt") << "1, 2, 3\n4, 5\n";
+  const auto malformed = RunHandtrack("synth --motion dexter1:" + (dir / "bad.txt").string() + " --out " +
+                                      (dir / "c").string());
+  EXPECT_EQ(malformed.status, 1);
+  EXPECT_TRUE(OneLine(malformed.err)) << malformed.err;
+  EXPECT_NE(malformed.err.find("bad.txt:2"), std::string::npos) << malformed.err;
+
+  const auto cams = RunHandtrack("synth --motion pinch --cameras 9 --out " + (dir / "d").string());
+  EXPECT_EQ(cams.status, 1);
+  EXPECT_NE(cams.err.find("--cameras"), std::string::npos) << cams.err;
+}
+
+TEST(SynthCli, ReplayResidualIsWhatEvalMeasuresAgainstTheRealAnnotation) {
+  HANDTRACK_SKIP_WITHOUT_DATA(data);
+  const std::string gt = data + "/dexter1/pinch.Pos3D.txt";
+  const fs::path out = TempDir("synth_replay") / "seq";
+  const auto r = RunHandtrack("synth --motion dexter1:" + gt + " --frames 40 --cameras 1 --out " + out.string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const size_t at = r.out.find("mean residual ");
+  ASSERT_NE(at, std::string::npos) << r.out;
+  const double residual = std::stod(r.out.substr(at + 14));
+  EXPECT_LT(residual, 3.0);
+  const fs::path report = out.parent_path() / "eval.json";
+  const auto e = RunHandtrack("eval --gt " + gt + " --poses " + (out / "annotations/Pos3D.txt").string() +
+                              " --json " + report.string());
+  ASSERT_EQ(e.status, 0) << e.err;
+  EXPECT_NE(e.err.find("40"), std::string::npos) << "a warning that only 40 frames were scored: " << e.err;
+  const std::string json = testing::Slurp(report);
+  const size_t k = json.find("\"mean_point_error_mm\"");
+  ASSERT_NE(k, std::string::npos) << json;
+  const double measured = std::stod(json.substr(json.find(':', k) + 1));
+  EXPECT_NEAR(measured, residual, 0.01);
+}
+
+TEST(ViewCli, WritesOneMosaicPerFrameAndAVideo) {
+  const fs::path dir = TempDir("view");
+  ASSERT_EQ(RunHandtrack("synth --motion fingerwave --frames 3 --out " + (dir / "seq").string()).status, 0);
+  const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + (dir / "mosaic").string() +
+                              " --video " + (dir / "view.avi").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  for (int f = 0; f < 3; ++f) {
+    const cv::Mat m = cv::imread((dir / "mosaic" / FrameFileName(f)).string());
+    ASSERT_FALSE(m.empty()) << f;
+    EXPECT_EQ(m.size(), cv::Size(3 * 320, 2 * 240)) << "five RGB views and the depth, three to a row";
+    // The ground-truth skeleton is drawn in green in some view.
+    std::vector<cv::Mat> ch;
+    cv::split(m, ch);
+    EXPECT_GT(cv::countNonZero((ch[1] > 200) & (ch[0] < 80) & (ch[2] < 80)), 50) << f;
+  }
+  EXPECT_GT(fs::file_size(dir / "view.avi"), 1000u);
+  const auto missing = RunHandtrack("view /nonexistent/dataset --out " + (dir / "x").string());
+  EXPECT_EQ(missing.status, 1);
+  EXPECT_TRUE(OneLine(missing.err)) << missing.err;
+}
+
+}  // namespace
+}  // namespace handtrack
