@@ -129,8 +129,10 @@ TEST(Replay, RealDexter1SequencesFitWithinThreeMillimetres) {
     EXPECT_EQ(result.poses.size(), annotations.size());
     for (const Pose& pose : result.poses) ASSERT_TRUE(WithinLimits(result.model, pose));
   }
+  // Reported, not asserted: speed belongs in benchmarks (this takes ~9 s in Release on 2 cores,
+  // minutes under the sanitizers).
   std::printf("all seven: %.1f s\n", total_s);
-  EXPECT_LT(total_s, 60.0);
+  RecordProperty("seconds_all_seven", std::to_string(total_s));
 }
 
 TEST(Replay, MalformedInputGivesAClearError) {
