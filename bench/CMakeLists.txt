@@ -10,3 +10,10 @@ target_link_libraries(hsv_bench PRIVATE handtrack_generative opencv_imgproc)
 
 handtrack_add_bench(render_bench render_bench.cc)
 target_link_libraries(render_bench PRIVATE handtrack_render)
+
+handtrack_add_bench(sog_energy_bench sog_energy_bench.cc)
+target_link_libraries(sog_energy_bench PRIVATE handtrack_generative)
+
+handtrack_add_bench(image_sog_bench image_sog_bench.cc)
+target_link_libraries(image_sog_bench PRIVATE handtrack_generative handtrack_render opencv_imgproc)
+

@@ -1,7 +1,17 @@
 # The generative half (paper Section 4): image SoG, SoG energy and gradient, optimiser.
-add_library(handtrack_generative STATIC hsv_image.cc)
+# One source per line: several stages of this folder are added to independently.
+add_library(handtrack_generative STATIC
+  hsv_image.cc
+  colour_similarity.cc
+  image_sog_cpu.cc
+  image_sog_vulkan.cc
+  sog_energy_cpu.cc
+  sog_energy_vulkan.cc
+)
 target_link_libraries(handtrack_generative PUBLIC handtrack_common handtrack_gpu opencv_core
   PRIVATE handtrack_shaders)
 # The per-pixel loops are written branch-free; GCC vectorises them only when it may assume that
 # float comparisons and divisions do not trap. No result changes (no fast-math reassociation).
 set_source_files_properties(hsv_image.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
+# The quadtree's CPU reference must round exactly like its shaders: no fused multiply-add.
+set_source_files_properties(image_sog_cpu.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")

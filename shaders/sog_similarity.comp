@@ -1,0 +1,213 @@
+#version 450
+// The SoG similarity E_sim and its gradient for all cameras at once (Sridhar et al., ICCV 2013,
+// Eq. 3-4; Stoll et al., ICCV 2011). Mirrors the double CPU reference in
+// src/generative/sog_energy_cpu.cc; the host side is src/generative/sog_energy_vulkan.cc.
+//
+//   E_ij = d(c_i, c_j) 2π σi²σj²/S exp(-D²/S),  S = σi² + σj²,  D² = |μi - μj|²      (Eq. 4)
+//   E_sim = Σ_cameras Σ_i min(Σ_j w_j E_ij, E_ii),  E_ii = π σi²                      (Eq. 3)
+//   unclamped i (Σ_j w_j E_ij < E_ii): dE_ij/dμj = E_ij 2(μi - μj)/S,
+//                                      dE_ij/dσj = E_ij (2/σj - 2σj/S + 2σj D²/S²)
+//
+// One shader, two dispatches (push.pass), both with fixed summation orders so that every run
+// gives the same bits (no atomics):
+//   pass 0: one workgroup per block of <= WG image Gaussians of one camera, one invocation per
+//           image Gaussian. Each invocation sums Σ_j w_j E_ij over the camera's model Gaussians
+//           and writes its per-model-Gaussian gradient terms into shared memory; one invocation
+//           per output value sums them over the unclamped invocations, in invocation order.
+//           Output: one row of partial sums per block: [min-term, E_ii, (dx, dy, dσ) per model
+//           Gaussian].
+//   pass 1: one invocation per (camera, row slot) adds that camera's block rows in block order
+//           with Kahan compensation. Output: one such row per camera.
+
+layout(local_size_x_id = 0) in;
+
+// Input, all in one buffer so that a frame needs one upload (uvec4 words, floats as their bits):
+//   [0, num_blocks)                 blocks:  (camera, first image Gaussian, count, 0)
+//   [num_blocks, +num_cameras)      cameras: (first block, block count, 0, 0)
+//   model_offset + 3(c M + j), +1, +2   model Gaussian j in camera c:
+//                                   (x_hi, y_hi, x_lo, y_lo), (σ, w, h_hi, s_hi),
+//                                   (v_hi, h_lo, s_lo, v_lo); the mean and colour as two floats
+//                                   hi + lo (the host has them in double), so that μi - μj and
+//                                   c_i - c_j are accurate to the last bit of the difference
+//                                   (image means and colours are floats already);
+//                                   w = 0 for one that contributes nothing (invisible, σ <= 0)
+//   image_offset + 2k, + 1          image Gaussian k (cameras concatenated): (x, y, σ², h), (s, v, 0, 0)
+layout(std430, binding = 0) readonly buffer Input { uvec4 words[]; };
+layout(std430, binding = 1) buffer Partials { float partials[]; };  // num_blocks rows
+layout(std430, binding = 2) writeonly buffer Result { float result[]; };  // num_cameras rows
+
+layout(push_constant) uniform Push {
+  uint pass;
+  uint num_blocks;
+  uint num_cameras;
+  uint model_count;  // M, the same in every camera (the host pads with w = 0)
+  uint groups_x;     // workgroups per row of the dispatch grid
+  uint image_offset;
+  uint model_offset;
+  float inv_colour_radius;
+  float hue_weight;
+} push;
+
+const float kPi = 3.14159265358979;
+const uint WG = gl_WorkGroupSize.x;
+// Model Gaussians whose gradient terms are reduced per round (3 values each per invocation): the
+// host picks the most that fit the device's shared memory.
+layout(constant_id = 1) const uint kModelsPerChunk = 20u;
+const uint kEnergySlot = 3u * kModelsPerChunk;  // then min(Σ_j w_j E_ij, E_ii) and E_ii
+
+shared float terms[(3u * kModelsPerChunk + 2u) * WG];
+shared uint flows[WG];  // 1 where the invocation's image Gaussian is not clamped
+
+uint RowStride() { return 2u + 3u * push.model_count; }
+
+// Wendland phi_{3,1} of the HSV distance, as ColourSimilarity in colour_similarity.cc, for an
+// image colour `a` and a model colour given as hi + lo. Near the edge of the support d = u^4 (4r+1)
+// with u = 1 - r is ill-conditioned (a relative error of 4 δr / u), so u is formed as
+// (1 - r²)/(1 + r) with 1 - r² accumulated by fused multiply-adds (one rounding each; `precise`
+// keeps them fused) from an exactly wrapped difference.
+float ColourSimilarity(vec3 a, vec3 b_hi, vec3 b_lo) {
+  vec3 diff = (a - b_hi) - b_lo;
+  diff.x -= round(diff.x);  // hue: a fraction of a turn, wrapped into [-0.5, 0.5]
+  diff *= vec3(push.hue_weight, 1.0, 1.0) * push.inv_colour_radius;
+  precise float one_minus_r2 = fma(-diff.z, diff.z, 1.0);
+  one_minus_r2 = fma(-diff.y, diff.y, one_minus_r2);
+  one_minus_r2 = fma(-diff.x, diff.x, one_minus_r2);
+  if (one_minus_r2 <= 0.0) return 0.0;  // outside the support
+  const float r = sqrt(dot(diff, diff));
+  const float u = one_minus_r2 / (1.0 + r);
+  return (u * u) * (u * u) * (4.0 * r + 1.0);
+}
+
+// exp(-x) for x in [0, 104] to a few ulp. GLSL allows exp() an error of 3 + 2|x| ulp (lavapipe's
+// uses all of it), too much for 1e-4 on gradients that are sums of many cancelling terms.
+// Cody-Waite reduction x = n ln2 + r, |r| <= ln2/2, then a degree-7 Taylor polynomial of exp(-r)
+// (truncation error 0.35^8/8! < 6e-9).
+float ExpNeg(float x) {
+  const float n = round(x * 1.44269504);
+  const float r = (x - n * 0.693145751953125) - n * 1.42860677e-6;  // ln 2 = hi + lo, n hi exact
+  float p = 1.0 / 5040.0;
+  p = p * -r + 1.0 / 720.0;
+  p = p * -r + 1.0 / 120.0;
+  p = p * -r + 1.0 / 24.0;
+  p = p * -r + 1.0 / 6.0;
+  p = p * -r + 0.5;
+  p = p * -r + 1.0;
+  p = p * -r + 1.0;
+  return ldexp(p, -int(n));
+}
+
+struct ImageG {
+  vec2 mean;
+  float sigma2;
+  vec3 colour;
+};
+
+// w_j E_ij, and its derivatives with respect to (x_j, y_j, σj) in `grad`.
+float PairEnergy(ImageG g, uint camera, uint j, out vec3 grad) {
+  grad = vec3(0.0);
+  const uint at = push.model_offset + 3u * (camera * push.model_count + j);
+  const vec4 mean = uintBitsToFloat(words[at]);
+  const vec4 m = uintBitsToFloat(words[at + 1u]);  // (σ, w, h, s)
+  if (m.y == 0.0) return 0.0;
+  const vec2 e = (g.mean - mean.xy) - mean.zw;  // μi - μj
+  const float d2 = dot(e, e);
+  const float sigma = m.x;
+  const float sj2 = sigma * sigma;
+  const float s = g.sigma2 + sj2;
+  const float inv_s = 1.0 / s;
+  const float x = d2 * inv_s;
+  if (x > 104.0) return 0.0;  // exp(-x) is 0 in float (denormals included)
+  const vec4 lo = uintBitsToFloat(words[at + 2u]);  // (v, h_lo, s_lo, v_lo)
+  const float d = ColourSimilarity(g.colour, vec3(m.zw, lo.x), lo.yzw);
+  if (d == 0.0) return 0.0;
+  const float energy = m.y * d * (2.0 * kPi) * (g.sigma2 * sj2 * inv_s) * ExpNeg(x);
+  // 2/σj - 2σj/S + 2σj D²/S² rearranged without cancellation: 2 (σi² + σj² D²/S) / (σj S).
+  const float sigma_factor = 2.0 * (g.sigma2 + sj2 * x) * inv_s / sigma;
+  grad = energy * vec3(2.0 * e * inv_s, sigma_factor);
+  return energy;
+}
+
+// Sums terms[slot * WG + u] over the invocations u that pass gradient (flows[u] != 0), in
+// invocation order.
+float SumOverWorkgroup(uint slot) {
+  float sum = 0.0;
+  for (uint u = 0u; u < WG; ++u) {
+    if (flows[u] != 0u) sum += terms[slot * WG + u];
+  }
+  return sum;
+}
+
+void BlockPartials(uint block) {
+  const uvec4 b = words[block];
+  const uint camera = b.x, t = gl_LocalInvocationID.x, row = block * RowStride();
+  const bool in_block = t < b.z;
+  ImageG g = ImageG(vec2(0.0), 0.0, vec3(0.0));
+  if (in_block) {
+    const uint at = push.image_offset + 2u * (b.y + t);
+    const vec4 p = uintBitsToFloat(words[at]), q = uintBitsToFloat(words[at + 1u]);
+    g = ImageG(p.xy, p.z, vec3(p.w, q.x, q.y));
+  }
+  // With all model Gaussians in one chunk (the hand model's 30 are) every pair is evaluated once:
+  // its energy and gradient terms together, the clamp applied when the chunk is reduced.
+  // Otherwise Σ_j w_j E_ij comes first and each chunk evaluates its pairs again.
+  const bool one_chunk = push.model_count <= kModelsPerChunk;
+  float sum = 0.0;
+  vec3 grad;
+  if (in_block && !one_chunk) {
+    for (uint j = 0u; j < push.model_count; ++j) sum += PairEnergy(g, camera, j, grad);
+  }
+  const float e_ii = kPi * g.sigma2;
+  for (uint j0 = 0u; j0 == 0u || j0 < push.model_count; j0 += kModelsPerChunk) {
+    for (uint k = 0u; k < kModelsPerChunk; ++k) {
+      grad = vec3(0.0);
+      if (in_block && j0 + k < push.model_count) {
+        const float e = PairEnergy(g, camera, j0 + k, grad);
+        if (one_chunk) sum += e;
+      }
+      terms[(3u * k) * WG + t] = grad.x;
+      terms[(3u * k + 1u) * WG + t] = grad.y;
+      terms[(3u * k + 2u) * WG + t] = grad.z;
+    }
+    if (j0 == 0u) {
+      // Equality counts as clamped: min() takes E_ii and no gradient flows (as the CPU reference).
+      const bool passes = in_block && sum < e_ii;
+      flows[t] = passes ? 1u : 0u;
+      terms[kEnergySlot * WG + t] = in_block ? (passes ? sum : e_ii) : 0.0;
+      terms[(kEnergySlot + 1u) * WG + t] = in_block ? e_ii : 0.0;
+    }
+    barrier();
+    for (uint slot = t; slot < 3u * kModelsPerChunk; slot += WG) {
+      if (j0 + slot / 3u < push.model_count) partials[row + 2u + 3u * j0 + slot] = SumOverWorkgroup(slot);
+    }
+    if (j0 == 0u && t < 2u) {  // E_sim and E_self of the block: summed over all invocations
+      float e = 0.0;
+      for (uint u = 0u; u < WG; ++u) e += terms[(kEnergySlot + t) * WG + u];
+      partials[row + t] = e;
+    }
+    barrier();
+  }
+}
+
+void CameraSums(uint k) {
+  const uint stride = RowStride();
+  const uint camera = k / stride, slot = k % stride;
+  const uvec4 c = words[push.num_blocks + camera];
+  precise float sum = 0.0, compensation = 0.0;  // Kahan: precise keeps the compiler from folding it
+  for (uint block = c.x; block < c.x + c.y; ++block) {
+    precise float y = partials[block * stride + slot] - compensation;
+    precise float next = sum + y;
+    compensation = (next - sum) - y;
+    sum = next;
+  }
+  result[k] = sum;
+}
+
+void main() {
+  const uint group = gl_WorkGroupID.y * push.groups_x + gl_WorkGroupID.x;
+  if (push.pass == 0u) {
+    if (group < push.num_blocks) BlockPartials(group);  // uniform per workgroup: barriers are safe
+  } else {
+    const uint k = group * WG + gl_LocalInvocationID.x;
+    if (k < push.num_cameras * RowStride()) CameraSums(k);
+  }
+}

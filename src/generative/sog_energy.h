@@ -1,0 +1,81 @@
+#pragma once
+
+#include <memory>
+#include <vector>
+
+#include "generative/image_sog.h"
+#include "gpu/backend.h"
+#include "gpu/sequence.h"
+
+namespace handtrack {
+
+namespace gpu {
+class Context;
+}
+
+// A model Gaussian after projection into one camera by Ψ (rig/camera.h: ProjectGaussian), with
+// its colour (HSV, as hsv_image.h) and weight w_j.
+struct ProjectedModelGaussian {
+  double x = 0, y = 0, sigma = 0;  // pixels
+  double h = 0, s = 0, v = 0;
+  double weight = 1;
+  bool visible = true;             // false: behind the camera; contributes nothing
+};
+
+// What one camera contributes: its image SoG and the projected model Gaussians (same count and
+// order in every camera: the model's Gaussians).
+struct CameraSoG {
+  const ImageSoG* image = nullptr;
+  std::vector<ProjectedModelGaussian> model;
+};
+
+// Options of the similarity; from config/tracker.yaml (section energy).
+struct SimilarityOptions {
+  // Colour similarity d(c_i, c_j) = Wendland phi_{3,1}(r) = (1 - r)^4 (4 r + 1) for r < 1, else 0,
+  // with r = |c_i - c_j|_hsv / colour_radius and the HSV distance
+  //   |c_i - c_j|_hsv^2 = (hue_weight * circ(h_i - h_j))^2 + (s_i - s_j)^2 + (v_i - v_j)^2,
+  // circ(x) the circular difference in [-0.5, 0.5].
+  double colour_radius = 1.0;  // wide: the rendered skin's value channel varies with shading
+                               // (0.45-1.0 of the albedo); 0.35 biased the pose toward lit skin
+  double hue_weight = 2.0;
+};
+
+// Per camera, per model Gaussian: dE_sim/d(x, y, sigma) of its projected 2D Gaussian.
+struct Gradient2D {
+  double dx = 0, dy = 0, dsigma = 0;
+};
+
+struct SimilarityResult {
+  // E_sim = Σ_cameras Σ_i min(Σ_j w_j E_ij, E_ii)  (Sridhar et al. 2013, Eq. 3; Stoll et al. 2011)
+  // with E_ij = d(c_i, c_j) 2π σi²σj²/(σi²+σj²) exp(-|μi-μj|²/(σi²+σj²))  (Eq. 4),
+  // E_ii = π σi² (an image Gaussian's overlap with itself).
+  double e_sim = 0;
+  // Σ_cameras Σ_i E_ii: the normaliser (Stoll et al.): e_sim / e_self is in [0, 1] and
+  // comparable across frames and cameras.
+  double e_self = 0;
+  std::vector<std::vector<Gradient2D>> gradient;  // [camera][model gaussian], of e_sim (unnormalised)
+};
+
+// Evaluates E_sim and its gradient with respect to every projected model Gaussian. The CPU
+// reference computes in double; the Vulkan shader with deterministic (fixed-order) reductions.
+class SimilarityEvaluator {
+ public:
+  virtual ~SimilarityEvaluator() = default;
+  virtual void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) = 0;
+  virtual Backend backend() const = 0;
+  // GPU time of each dispatch of the last Evaluate (Vulkan; empty for the CPU reference or where
+  // the device has no timestamps).
+  virtual std::vector<gpu::KernelTiming> LastTimings() const { return {}; }
+};
+
+std::unique_ptr<SimilarityEvaluator> MakeCpuSimilarityEvaluator(const SimilarityOptions& options);
+std::unique_ptr<SimilarityEvaluator> MakeVulkanSimilarityEvaluator(gpu::Context& context,
+                                                                   const SimilarityOptions& options);
+
+// d(c_i, c_j) above, shared by the quadtree's background test and the energy.
+double ColourSimilarity(double h1, double s1, double v1, double h2, double s2, double v2,
+                        const SimilarityOptions& options);
+double HsvDistance(double h1, double s1, double v1, double h2, double s2, double v2,
+                   double hue_weight);
+
+}  // namespace handtrack

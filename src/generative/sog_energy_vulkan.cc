@@ -1,0 +1,271 @@
+// The Vulkan side of the SoG similarity (shaders/sog_similarity.comp): packs every camera's image
+// and model Gaussians into one input buffer, runs the shader's two passes (per-block partial sums,
+// then per-camera sums in a fixed order) and reads back one row per camera:
+//   [E_sim of the camera, E_self of the camera, (dx, dy, dσ) of each model Gaussian].
+// Buffers grow and are kept between calls; the command buffer is re-recorded only when the number
+// of blocks, cameras or model Gaussians changes.
+#include <algorithm>
+#include <cmath>
+#include <cstring>
+#include <utility>
+
+#include "generative/sog_energy.h"
+#include "gpu/buffer.h"
+#include "gpu/context.h"
+#include "gpu/kernel.h"
+#include "handtrack/error.h"
+#include "handtrack/shaders/sog_similarity_spv.h"
+
+namespace handtrack {
+namespace {
+
+constexpr uint32_t kWorkgroupSize = 64;  // image Gaussians per block
+
+// The shader keeps 3 gradient terms per model Gaussian of a chunk, plus 2 energies, per
+// invocation, and one flag per invocation, in shared memory: as many model Gaussians per chunk as
+// the device's shared memory holds (lavapipe's 32 KiB: 41; the 16 KiB every device has: 20). The
+// hand model's 30 in one chunk means every pair is evaluated once.
+uint32_t ModelsPerChunk(const gpu::Context& context) {
+  const uint32_t bytes = context.properties().limits.maxComputeSharedMemorySize;
+  const uint32_t rows = (bytes - kWorkgroupSize * 4) / (kWorkgroupSize * 4);
+  return std::max<uint32_t>(1, (rows - 2) / 3);
+}
+
+// Must match the push-constant block of sog_similarity.comp.
+struct Push {
+  uint32_t pass = 0;
+  uint32_t num_blocks = 0;
+  uint32_t num_cameras = 0;
+  uint32_t model_count = 0;
+  uint32_t groups_x = 1;
+  uint32_t image_offset = 0;  // in 16-byte words
+  uint32_t model_offset = 0;
+  float inv_colour_radius = 0;
+  float hue_weight = 0;
+};
+
+struct Word {
+  uint32_t v[4];
+};
+
+Word Uints(uint32_t a, uint32_t b = 0, uint32_t c = 0, uint32_t d = 0) {
+  return Word{{a, b, c, d}};
+}
+
+Word Floats(double a, double b, double c, double d) {
+  const float f[4] = {static_cast<float>(a), static_cast<float>(b), static_cast<float>(c),
+                      static_cast<float>(d)};
+  Word w;
+  std::memcpy(w.v, f, sizeof(f));
+  return w;
+}
+
+size_t ImageCount(const CameraSoG& camera) {
+  return camera.image ? camera.image->gaussians.size() : 0;
+}
+
+bool Contributes(const ProjectedModelGaussian& m) {
+  return m.visible && m.sigma > 0 && m.weight != 0;
+}
+
+// A double as a float plus the float nearest to what that float misses.
+std::pair<float, float> HiLo(double x) {
+  const float hi = static_cast<float>(x);
+  return {hi, static_cast<float>(x - hi)};
+}
+
+// A 1D count of workgroups as a 2D grid within the device's limits.
+void Grid(uint32_t groups, const VkPhysicalDeviceLimits& limits, uint32_t* x, uint32_t* y) {
+  *x = std::max<uint32_t>(1, std::min(groups, limits.maxComputeWorkGroupCount[0]));
+  *y = (groups + *x - 1) / *x;
+  if (*y > limits.maxComputeWorkGroupCount[1]) {
+    throw Error("SoG similarity: " + std::to_string(groups) +
+                " workgroups exceed this device's grid");
+  }
+}
+
+class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
+ public:
+  VulkanSimilarityEvaluator(gpu::Context& context, const SimilarityOptions& options)
+      : context_(context),
+        options_(options),
+        kernel_(context, gpu::KernelSpec{"sog_similarity",
+                                         handtrack::shaders::sog_similarity_spv,
+                                         3,
+                                         sizeof(Push),
+                                         {kWorkgroupSize, ModelsPerChunk(context)}}),
+        sequence_(context, 2) {
+    if (!(options.colour_radius > 0)) throw Error("SoG similarity: colour_radius must be > 0");
+    WarmUp();
+  }
+
+  void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
+    Pack(cameras);
+    out->e_sim = 0;
+    out->e_self = 0;
+    out->gradient.resize(cameras.size());
+    for (size_t c = 0; c < cameras.size(); ++c)
+      out->gradient[c].assign(cameras[c].model.size(), {});
+    if (cameras.empty()) return;
+    Prepare();
+    input_->Upload(words_.data(), words_.size() * sizeof(Word));
+    sequence_.Run();
+    const size_t stride = RowStride();
+    rows_.resize(cameras.size() * stride);
+    result_->Download(rows_.data(), rows_.size() * sizeof(float));
+    for (size_t c = 0; c < cameras.size(); ++c) {
+      const float* row = rows_.data() + c * stride;
+      out->e_sim += row[0];
+      out->e_self += row[1];
+      for (size_t j = 0; j < cameras[c].model.size(); ++j) {
+        out->gradient[c][j] = Gradient2D{row[2 + 3 * j], row[3 + 3 * j], row[4 + 3 * j]};
+      }
+    }
+  }
+
+  Backend backend() const override { return Backend::kVulkan; }
+  std::vector<gpu::KernelTiming> LastTimings() const override { return sequence_.Timings(); }
+
+ private:
+  size_t RowStride() const { return 2 + 3 * static_cast<size_t>(push_.model_count); }
+
+  // The first dispatch compiles the shader (lavapipe: 100-350 ms cold): pay it
+  // here, not in the first tracked frame.
+  void WarmUp() {
+    ImageSoG image;
+    image.gaussians.push_back(ImageGaussian{10, 10, 2, 0.1f, 0.5f, 0.5f});
+    std::vector<CameraSoG> cameras(1);
+    cameras[0].image = &image;
+    cameras[0].model.push_back(ProjectedModelGaussian{11, 10, 2, 0.1, 0.5, 0.5, 1, true});
+    SimilarityResult result;
+    Evaluate(cameras, &result);
+  }
+
+  // Fills words_ (the shader's input layout) and push_ from the cameras.
+  void Pack(const std::vector<CameraSoG>& cameras) {
+    size_t model_count = 0, images = 0;
+    uint32_t blocks = 0;
+    for (const CameraSoG& c : cameras) {
+      model_count = std::max(model_count, c.model.size());
+      images += ImageCount(c);
+      blocks += static_cast<uint32_t>((ImageCount(c) + kWorkgroupSize - 1) / kWorkgroupSize);
+    }
+    push_.num_blocks = blocks;
+    push_.num_cameras = static_cast<uint32_t>(cameras.size());
+    push_.model_count = static_cast<uint32_t>(model_count);
+    // Models before images: the offsets then depend only on what the recorded
+    // commands depend on.
+    push_.model_offset = blocks + push_.num_cameras;
+    push_.image_offset =
+        static_cast<uint32_t>(push_.model_offset + 3 * cameras.size() * model_count);
+    push_.inv_colour_radius = static_cast<float>(1.0 / options_.colour_radius);
+    push_.hue_weight = static_cast<float>(options_.hue_weight);
+
+    words_.clear();
+    words_.reserve(push_.image_offset + 2 * images);
+    uint32_t first_image = 0;
+    for (uint32_t c = 0; c < cameras.size(); ++c) {  // blocks
+      const uint32_t n = static_cast<uint32_t>(ImageCount(cameras[c]));
+      for (uint32_t start = 0; start < n; start += kWorkgroupSize) {
+        words_.push_back(Uints(c, first_image + start, std::min(kWorkgroupSize, n - start)));
+      }
+      first_image += n;
+    }
+    uint32_t first_block = 0;
+    for (const CameraSoG& c : cameras) {  // cameras
+      const uint32_t n =
+          static_cast<uint32_t>((ImageCount(c) + kWorkgroupSize - 1) / kWorkgroupSize);
+      words_.push_back(Uints(first_block, n));
+      first_block += n;
+    }
+    for (const CameraSoG& c : cameras) {  // model Gaussians, padded to model_count with w = 0
+      for (size_t j = 0; j < model_count; ++j) {
+        if (j < c.model.size() && Contributes(c.model[j])) {
+          const ProjectedModelGaussian& m = c.model[j];
+          const auto [x_hi, x_lo] = HiLo(m.x);
+          const auto [y_hi, y_lo] = HiLo(m.y);
+          words_.push_back(Floats(x_hi, y_hi, x_lo, y_lo));
+          const auto [h_hi, h_lo] = HiLo(m.h);
+          const auto [s_hi, s_lo] = HiLo(m.s);
+          const auto [v_hi, v_lo] = HiLo(m.v);
+          words_.push_back(Floats(m.sigma, m.weight, h_hi, s_hi));
+          words_.push_back(Floats(v_hi, h_lo, s_lo, v_lo));
+        } else {
+          words_.push_back(Floats(0, 0, 0, 0));
+          words_.push_back(Floats(1, 0, 0, 0));
+          words_.push_back(Floats(0, 0, 0, 0));
+        }
+      }
+    }
+    for (const CameraSoG& c : cameras) {  // image Gaussians
+      if (c.image == nullptr) continue;
+      for (const ImageGaussian& g : c.image->gaussians) {
+        words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, g.h));
+        words_.push_back(Floats(g.s, g.v, 0, 0));
+      }
+    }
+  }
+
+  // Grows a buffer to hold `bytes` (at least 16: Vulkan has no empty buffers);
+  // true if replaced.
+  bool Reserve(std::unique_ptr<gpu::Buffer>& buffer, size_t bytes, gpu::BufferUse use) {
+    bytes = std::max<size_t>(bytes, 16);
+    if (bytes > context_.properties().limits.maxStorageBufferRange) {
+      throw Error("SoG similarity: " + std::to_string(bytes) +
+                  " bytes exceed this device's maxStorageBufferRange; split "
+                  "the cameras");
+    }
+    if (buffer && buffer->size() >= bytes) return false;
+    buffer = std::make_unique<gpu::Buffer>(context_,
+                                           std::max(bytes, buffer ? 2 * buffer->size() : 0), use);
+    return true;
+  }
+
+  // Buffers large enough for this call, and the two dispatches recorded for its
+  // sizes.
+  void Prepare() {
+    const size_t stride = RowStride();
+    bool rebind = Reserve(input_, words_.size() * sizeof(Word), gpu::BufferUse::kUpload);
+    rebind |=
+        Reserve(partials_, push_.num_blocks * stride * sizeof(float), gpu::BufferUse::kDevice);
+    rebind |=
+        Reserve(result_, push_.num_cameras * stride * sizeof(float), gpu::BufferUse::kDownload);
+    if (rebind) kernel_.Bind({input_.get(), partials_.get(), result_.get()});
+    if (!rebind && sequence_.recorded() && recorded_.num_blocks == push_.num_blocks &&
+        recorded_.num_cameras == push_.num_cameras && recorded_.model_count == push_.model_count) {
+      return;
+    }
+    const auto& limits = context_.properties().limits;
+    Push pass0 = push_, pass1 = push_;
+    uint32_t gy0 = 0, gy1 = 0;
+    Grid(push_.num_blocks, limits, &pass0.groups_x, &gy0);
+    const uint32_t outputs = static_cast<uint32_t>(push_.num_cameras * stride);
+    Grid((outputs + kWorkgroupSize - 1) / kWorkgroupSize, limits, &pass1.groups_x, &gy1);
+    pass1.pass = 1;
+    sequence_.Begin();
+    sequence_.Dispatch(kernel_, push_.num_blocks == 0 ? 0 : pass0.groups_x, gy0, 1, &pass0,
+                       sizeof(Push));
+    sequence_.Barrier();
+    sequence_.Dispatch(kernel_, pass1.groups_x, gy1, 1, &pass1, sizeof(Push));
+    sequence_.End();
+    recorded_ = push_;
+  }
+
+  gpu::Context& context_;
+  SimilarityOptions options_;
+  gpu::Kernel kernel_;
+  gpu::Sequence sequence_;
+  std::unique_ptr<gpu::Buffer> input_, partials_, result_;
+  std::vector<Word> words_;
+  std::vector<float> rows_;
+  Push push_, recorded_;
+};
+
+}  // namespace
+
+std::unique_ptr<SimilarityEvaluator> MakeVulkanSimilarityEvaluator(
+    gpu::Context& context, const SimilarityOptions& options) {
+  return std::make_unique<VulkanSimilarityEvaluator>(context, options);
+}
+
+}  // namespace handtrack
