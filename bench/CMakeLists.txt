@@ -17,3 +17,5 @@ target_link_libraries(sog_energy_bench PRIVATE handtrack_generative)
 handtrack_add_bench(image_sog_bench image_sog_bench.cc)
 target_link_libraries(image_sog_bench PRIVATE handtrack_generative handtrack_render opencv_imgproc)
 
+handtrack_add_bench(sog_tracker_bench sog_tracker_bench.cc)
+target_link_libraries(sog_tracker_bench PRIVATE handtrack_generative handtrack_render handtrack_model handtrack_rig)

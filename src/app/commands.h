@@ -17,5 +17,6 @@ void AddModelCommand(CLI::App& app, Run* run);
 void AddSynthCommand(CLI::App& app, Run* run);
 void AddEvalCommand(CLI::App& app, Run* run);
 void AddViewCommand(CLI::App& app, Run* run);
+void AddTrackCommand(CLI::App& app, Run* run);
 
 }  // namespace handtrack::app

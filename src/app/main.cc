@@ -21,6 +21,7 @@ int main(int argc, char** argv) {
   handtrack::app::AddSynthCommand(app, &run);
   handtrack::app::AddEvalCommand(app, &run);
   handtrack::app::AddViewCommand(app, &run);
+  handtrack::app::AddTrackCommand(app, &run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

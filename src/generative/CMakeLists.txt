@@ -7,9 +7,13 @@ add_library(handtrack_generative STATIC
   image_sog_vulkan.cc
   sog_energy_cpu.cc
   sog_energy_vulkan.cc
+  model_projection.cc
+  sog_tracker.cc
+  tracker_config.cc
 )
 target_link_libraries(handtrack_generative PUBLIC handtrack_common handtrack_gpu opencv_core
-  PRIVATE handtrack_shaders)
+  handtrack_model handtrack_rig handtrack_io
+  PRIVATE handtrack_shaders handtrack_yaml handtrack_config_embedded)
 # The per-pixel loops are written branch-free; GCC vectorises them only when it may assume that
 # float comparisons and divisions do not trap. No result changes (no fast-math reassociation).
 set_source_files_properties(hsv_image.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)

@@ -1,0 +1,230 @@
+#include "generative/sog_tracker.h"
+
+#include <chrono>
+#include <cmath>
+
+#include "handtrack/error.h"
+#include "model/joint_limits.h"
+
+namespace handtrack {
+namespace {
+
+double MsSince(std::chrono::steady_clock::time_point t0) {
+  return std::chrono::duration<double, std::milli>(std::chrono::steady_clock::now() - t0).count();
+}
+
+bool Finite(const Pose& p) { return p.allFinite(); }
+
+void RequireFinite(const Pose& p, const char* what) {
+  for (int k = 0; k < kNumParams; ++k) {
+    if (!std::isfinite(p[k])) {
+      throw Error(std::string(what) + ": parameter " + std::string(kParamNames[k]) + " is not finite");
+    }
+  }
+}
+
+// The parameter groups of the conditioned gradient ascent: [first, first + count).
+struct Group {
+  int first, count;
+};
+constexpr Group kTranslation{kTx, 3}, kRotation{kRx, 3}, kFingers{kNumGlobalParams, kNumParams - kNumGlobalParams};
+
+}  // namespace
+
+SogTracker::SogTracker(const HandModel& model, const Rig& rig, const TrackerConfig& config,
+                       Backend backend, gpu::Context* context)
+    : model_(model),
+      rig_(rig),
+      config_(config),
+      backend_(backend == Backend::kAuto ? (context ? Backend::kVulkan : Backend::kCpu) : backend),
+      cameras_(rig.RgbCameraIndices()),
+      projection_(model, rig, cameras_, TrackingGaussians(model, config.forearm)) {
+  if (cameras_.empty()) throw Error(rig.source + ": the rig has no RGB camera for the SoG tracker");
+  if (backend_ == Backend::kVulkan) {
+    if (!context) throw Error("SoG tracker: the Vulkan backend needs a Vulkan context");
+    hsv_ = std::make_unique<VulkanHsvConverter>(*context);
+    quadtree_ = MakeVulkanQuadtreeBuilder(*context, config_.quadtree);
+    similarity_ = MakeVulkanSimilarityEvaluator(*context, config_.similarity);
+  } else {
+    hsv_ = std::make_unique<CpuHsvConverter>();
+    quadtree_ = MakeCpuQuadtreeBuilder(config_.quadtree);
+    similarity_ = MakeCpuSimilarityEvaluator(config_.similarity);
+  }
+  background_hsv_.resize(cameras_.size());
+  image_sogs_.resize(cameras_.size());
+  camera_sogs_.resize(cameras_.size());
+  for (size_t c = 0; c < cameras_.size(); ++c) {
+    image_sogs_[c].width = rig_.cameras[cameras_[c]].width;
+    image_sogs_[c].height = rig_.cameras[cameras_[c]].height;
+    camera_sogs_[c].image = &image_sogs_[c];
+  }
+}
+
+SogTracker::~SogTracker() = default;
+
+void SogTracker::SetBackgrounds(const std::vector<cv::Mat>& bgr) {
+  if (bgr.size() != cameras_.size()) {
+    throw Error("SoG tracker: " + std::to_string(bgr.size()) + " background images for " +
+                std::to_string(cameras_.size()) + " RGB cameras");
+  }
+  for (size_t c = 0; c < cameras_.size(); ++c) {
+    background_hsv_[c].release();
+    if (bgr[c].empty()) continue;
+    const Camera& cam = rig_.cameras[cameras_[c]];
+    if (bgr[c].cols != cam.width || bgr[c].rows != cam.height) {
+      throw Error("background of camera " + cam.name + ": " + std::to_string(bgr[c].cols) + "x" +
+                  std::to_string(bgr[c].rows) + " but the rig says " + std::to_string(cam.width) +
+                  "x" + std::to_string(cam.height));
+    }
+    CpuHsvConverter().Convert(bgr[c], &background_hsv_[c]);
+  }
+}
+
+void SogTracker::SetImages(const FrameSet& frame) {
+  times_ = SogStageTimes{};
+  for (size_t c = 0; c < cameras_.size(); ++c) {
+    ImageSoG& sog = image_sogs_[c];
+    const bool present = c < frame.rgb.size() && !frame.rgb[c].empty() &&
+                         (c >= frame.rgb_present.size() || frame.rgb_present[c]);
+    if (!present) {
+      sog.gaussians.clear();  // a missing camera contributes nothing this frame
+      continue;
+    }
+    const Camera& cam = rig_.cameras[cameras_[c]];
+    if (frame.rgb[c].cols != cam.width || frame.rgb[c].rows != cam.height) {
+      throw Error("frame " + std::to_string(frame.index) + ", camera " + cam.name + ": image is " +
+                  std::to_string(frame.rgb[c].cols) + "x" + std::to_string(frame.rgb[c].rows) +
+                  " but the rig says " + std::to_string(cam.width) + "x" + std::to_string(cam.height));
+    }
+    auto t0 = std::chrono::steady_clock::now();
+    hsv_->Convert(frame.rgb[c], &hsv_scratch_);
+    times_.hsv_ms += MsSince(t0);
+    t0 = std::chrono::steady_clock::now();
+    quadtree_->Build(hsv_scratch_, background_hsv_[c], &sog);
+    times_.image_sog_ms += MsSince(t0);
+  }
+}
+
+int SogTracker::ImageGaussianCount() const {
+  int n = 0;
+  for (const ImageSoG& s : image_sogs_) n += static_cast<int>(s.gaussians.size());
+  return n;
+}
+
+SogEnergy SogTracker::Evaluate(const Pose& pose) {
+  projection_.Project(pose, &camera_sogs_);
+  for (size_t c = 0; c < cameras_.size(); ++c) camera_sogs_[c].image = &image_sogs_[c];
+  similarity_->Evaluate(camera_sogs_, &similarity_result_);
+  SogEnergy e;
+  Pose limit_gradient;
+  e.limits = JointLimitEnergy(model_, pose, &limit_gradient);
+  const double w_l = config_.optimiser.limit_weight;
+  const double e_self = similarity_result_.e_self;
+  if (e_self > 0) {  // no image Gaussian at all: nothing to fit, ε = −w_l E_lim
+    e.similarity = similarity_result_.e_sim / e_self;
+    e.gradient = projection_.ChainRule(similarity_result_.gradient) / e_self;
+  }
+  e.value = e.similarity - w_l * e.limits;
+  e.gradient -= w_l * limit_gradient;
+  return e;
+}
+
+// One conditioned gradient-ascent step (after Stoll et al. 2011, Sec. 4): within each parameter
+// group the step follows the gradient, scaled to the group's step length times `multiplier`:
+//   Δθ_k = multiplier · scale_G · g_k / |g_G|,
+// so the translation moves by up to scale mm, the rotation and the fingers by up to their scales in
+// rad, however the energy is scaled. Components that push a parameter held at a joint limit
+// further out are dropped first, so the clamp does not swallow the step.
+Pose SogTracker::AscentStep(const Pose& pose, const Pose& gradient, double multiplier) const {
+  Pose g = gradient;
+  for (int k = 0; k < kNumParams; ++k) {
+    const ParamLimit& l = model_.limits[k];
+    if ((pose[k] >= l.upper && g[k] > 0) || (pose[k] <= l.lower && g[k] < 0)) g[k] = 0;
+  }
+  const OptimiserOptions& o = config_.optimiser;
+  Pose next = pose;
+  for (const auto& [group, scale] : {std::pair{kTranslation, o.translation_step_mm},
+                                     std::pair{kRotation, o.rotation_step_rad},
+                                     std::pair{kFingers, o.finger_step_rad}}) {
+    const double norm = g.segment(group.first, group.count).norm();
+    if (norm > 0) next.segment(group.first, group.count) += (multiplier * scale / norm) * g.segment(group.first, group.count);
+  }
+  return ClampToLimits(model_, next);
+}
+
+// Gradient ascent with an adaptive step: an improving step is accepted and the step grows
+// (OptimiserOptions::grow); a step that does not improve ε is rejected and the step shrinks
+// (shrink). Stops after max_iterations evaluations, when the step multiplier falls below
+// min_step_multiplier, or when an accepted step gains less than relative_tolerance · |ε|.
+OptimiseResult SogTracker::Optimise(const Pose& start) {
+  RequireFinite(start, "SoG tracker start pose");
+  const auto t0 = std::chrono::steady_clock::now();
+  const OptimiserOptions& o = config_.optimiser;
+  OptimiseResult r;
+  r.pose = ClampToLimits(model_, start);
+  SogEnergy best = Evaluate(r.pose);
+  r.iterations = 1;
+  double multiplier = 1.0;
+  while (r.iterations < o.max_iterations) {
+    const Pose trial_pose = AscentStep(r.pose, best.gradient, multiplier);
+    const SogEnergy trial = Evaluate(trial_pose);
+    ++r.iterations;
+    if (trial.value > best.value && Finite(trial.gradient)) {
+      const double gain = trial.value - best.value;
+      r.pose = trial_pose;
+      best = trial;
+      multiplier = std::min(multiplier * o.grow, o.max_step_multiplier);
+      if (gain < o.relative_tolerance * std::abs(best.value)) {
+        r.converged = true;
+        break;
+      }
+    } else {
+      multiplier *= o.shrink;
+      if (multiplier < o.min_step_multiplier) {
+        r.converged = true;
+        break;
+      }
+    }
+  }
+  r.energy = best.value;
+  times_.optimise_ms += MsSince(t0);
+  return r;
+}
+
+void SogSequenceTracker::Reset(const Pose& initial) {
+  RequireFinite(initial, "initial pose");
+  history_.assign(1, initial);
+  started_ = false;
+}
+
+Pose SogSequenceTracker::StartPose() const {
+  if (history_.empty()) throw Error("SoG sequence tracker: no initial pose (call Reset first)");
+  if (history_.size() < 2) return history_.back();
+  const double alpha = tracker_->config().optimiser.extrapolation;
+  const Pose& last = history_[history_.size() - 1];
+  const Pose& before = history_[history_.size() - 2];
+  return last + alpha * (last - before);
+}
+
+SequenceFrameResult SogSequenceTracker::Track(const FrameSet& frame) {
+  const Pose start = StartPose();
+  tracker_->SetImages(frame);
+  SequenceFrameResult out;
+  if (tracker_->ImageGaussianCount() == 0) {
+    out.pose = history_.back();  // nothing to fit to: keep the last pose
+  } else {
+    const OptimiseResult r = tracker_->Optimise(start);
+    out.pose = r.pose;
+    out.energy = r.energy;
+    out.iterations = r.iterations;
+    out.tracked = true;
+  }
+  // The first result replaces the initial pose, so that the velocity starts at zero.
+  if (!started_) history_.clear();
+  started_ = true;
+  history_.push_back(out.pose);
+  if (history_.size() > 2) history_.erase(history_.begin());
+  return out;
+}
+
+}  // namespace handtrack

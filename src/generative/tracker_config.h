@@ -1,0 +1,54 @@
+#pragma once
+
+#include <string>
+#include <string_view>
+
+#include "generative/image_sog.h"
+#include "generative/sog_energy.h"
+
+namespace handtrack {
+
+// The optimiser of the generative tracker (sog_tracker.h): Stoll et al.'s (ICCV 2011, Sec. 4)
+// conditioned gradient ascent, with one step scale per parameter group. From config/tracker.yaml,
+// section optimiser.
+struct OptimiserOptions {
+  int max_iterations = 20;          // energy + gradient evaluations per Optimise call
+  double translation_step_mm = 4.0; // length of a full step of the global translation, mm
+  double rotation_step_rad = 0.04;  // length of a full step of the global rotation, rad
+  double finger_step_rad = 0.12;    // length of a full step of the 20 finger angles together, rad
+  double grow = 1.3;                // step multiplier after an accepted step
+  double shrink = 0.5;              // step multiplier after a rejected step
+  double max_step_multiplier = 3.0; // the multiplier never grows beyond this
+  double min_step_multiplier = 0.02;// converged when the multiplier falls below this
+  double relative_tolerance = 1e-5; // converged when an accepted step gains less than this * |ε|
+  double limit_weight = 0.1;        // w_l of ε (sog_tracker.h, SogEnergy; paper Eq. 2)
+  double extrapolation = 0.5;       // α of Θ0 = Θ(t-1) + α (Θ(t-1) - Θ(t-2))
+};
+
+// The forearm is not part of the hand model, but the cameras see it, skin-coloured, beside the
+// palm: left unexplained it pulls the palm's Gaussians onto it. The tracker therefore adds a row
+// of Gaussians rigidly attached to the palm bone along its -y axis (the forearm's direction; the
+// wrist is not articulated in the 26-parameter hand). From config/tracker.yaml, section forearm.
+struct ForearmOptions {
+  int gaussians = 6;          // 0: no forearm Gaussians
+  double first_mm = 15.0;     // centre of the first one, mm below the wrist (palm frame -y)
+  double spacing_mm = 25.0;   // between centres, mm
+  double sigma_per_palm_width = 0.6;  // sigma = this * the palm's half width
+};
+
+struct TrackerConfig {
+  QuadtreeOptions quadtree;
+  SimilarityOptions similarity;
+  OptimiserOptions optimiser;
+  ForearmOptions forearm;
+};
+
+// config/tracker.yaml as built into the binary.
+TrackerConfig DefaultTrackerConfig();
+// A tracker.yaml from disk or memory. Every section and field is optional (the defaults above);
+// a present field must be a finite number in range. Throws handtrack::Error naming the source and
+// the field ("tracker.yaml: optimiser.max_iterations must be >= 1").
+TrackerConfig LoadTrackerConfig(const std::string& path);
+TrackerConfig ParseTrackerConfig(std::string_view yaml, const std::string& source);
+
+}  // namespace handtrack

@@ -1,0 +1,303 @@
+// The generative tracker stage: model projection + chain rule, the objective ε(Θ) and its
+// gradient, the optimiser and the sequence tracker (generative/sog_tracker.h).
+#include "generative/sog_tracker.h"
+
+#include <gtest/gtest.h>
+
+#include <algorithm>
+#include <random>
+
+#include "generative/model_projection.h"
+#include "generative/tracker_config.h"
+#include "handtrack/error.h"
+#include "model/joint_limits.h"
+#include "model/kinematics.h"
+#include "model/model_io.h"
+#include "render/renderer.h"
+#include "rig/rig.h"
+
+namespace handtrack {
+namespace {
+
+// The hand in the default rig's workspace, palm toward the cameras (the first frame of
+// `handtrack synth --motion flexex1`).
+Pose ViewedPose(const HandModel& model) {
+  Pose p = RestPose(model, Eigen::Vector3d(28.7, 96.3, 370.3));
+  p[kRx] = 3.48;
+  p[kRy] = -0.19;
+  p[kRz] = 0.11;
+  return p;
+}
+
+// Near ViewedPose, with every angle inside its limits, away from them by `margin` rad.
+Pose RandomPose(const HandModel& model, std::mt19937& rng, double margin = 0.05) {
+  Pose p = ViewedPose(model);
+  std::uniform_real_distribution<double> u(0, 1);
+  p[kTx] += 40 * (u(rng) - 0.5);
+  p[kTy] += 40 * (u(rng) - 0.5);
+  p[kTz] += 40 * (u(rng) - 0.5);
+  for (int k = kRx; k <= kRz; ++k) p[k] += 0.4 * (u(rng) - 0.5);
+  for (int k = kNumGlobalParams; k < kNumParams; ++k) {
+    const ParamLimit& l = model.limits[k];
+    const double lo = l.lower + margin, hi = std::min(l.upper - margin, l.lower + 1.0);
+    p[k] = lo + (hi - lo) * u(rng);
+  }
+  return p;
+}
+
+// One frame of the rendered hand at `pose`, RGB cameras only (RgbCameraIndices order), and the
+// backgrounds.
+struct Scene {
+  FrameSet frame;
+  std::vector<cv::Mat> backgrounds;
+};
+
+Scene Render(const HandModel& model, const Rig& rig, const Pose& pose, bool noise = true) {
+  const Renderer renderer(model, rig, noise ? RenderOptions() : NoNoise(), 7);
+  const RenderedFrame r = renderer.Render(pose, 0);
+  Scene s;
+  for (int c : rig.RgbCameraIndices()) {
+    s.frame.rgb.push_back(r.rgb[c]);
+    s.frame.rgb_present.push_back(true);
+    s.backgrounds.push_back(renderer.Background(c));
+  }
+  return s;
+}
+
+double MeanSiteErrorMm(const HandModel& model, const Pose& a, const Pose& b) {
+  HandKinematics ka(model), kb(model);
+  ka.Update(a);
+  kb.Update(b);
+  const auto sa = ka.Sites(), sb = kb.Sites();
+  double sum = 0;
+  for (int s = 0; s < kNumSites; ++s) sum += (sa[s] - sb[s]).norm();
+  return sum / kNumSites;
+}
+
+class SogTrackerTest : public ::testing::Test {
+ protected:
+  HandModel model_ = DefaultHandModel();
+  Rig rig_ = DefaultRig();
+  TrackerConfig config_ = DefaultTrackerConfig();
+};
+
+// The analytic dε/dΘ (chain rule through Ψ and the kinematic Jacobians) against central finite
+// differences of the CPU reference energy (double), over random images and poses.
+TEST_F(SogTrackerTest, GradientMatchesCentralFiniteDifferences) {
+  std::mt19937 rng(42);
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  std::vector<double> relative_errors;
+  for (int image = 0; image < 4; ++image) {
+    const Pose truth = RandomPose(model_, rng);
+    const Scene scene = Render(model_, rig_, truth);
+    tracker.SetBackgrounds(scene.backgrounds);
+    tracker.SetImages(scene.frame);
+    ASSERT_GT(tracker.ImageGaussianCount(), 0);
+    for (int trial = 0; trial < 4; ++trial) {
+      // Near the truth, so that the energy has a gradient, but not at it.
+      Pose pose = RandomPose(model_, rng);
+      pose.head<kNumGlobalParams>() = truth.head<kNumGlobalParams>();
+      pose[kTx] += 6;
+      pose[kRz] += 0.05;
+      pose.tail<20>() = 0.5 * (pose.tail<20>() + truth.tail<20>());
+      const SogEnergy e = tracker.Evaluate(pose);
+      for (int k = 0; k < kNumParams; ++k) {
+        const double h = k < kRx ? 1e-3 : 1e-5;
+        Pose plus = pose, minus = pose;
+        plus[k] += h;
+        minus[k] -= h;
+        const double fd = (tracker.Evaluate(plus).value - tracker.Evaluate(minus).value) / (2 * h);
+        const double scale = std::max({std::abs(fd), std::abs(e.gradient[k]), 1e-9});
+        if (scale <= 1e-9) continue;  // a parameter that moves nothing visible
+        relative_errors.push_back(std::abs(fd - e.gradient[k]) / scale);
+      }
+    }
+  }
+  std::sort(relative_errors.begin(), relative_errors.end());
+  const double median = relative_errors[relative_errors.size() / 2];
+  const double p90 = relative_errors[relative_errors.size() * 9 / 10];
+  std::cout << "gradient check: " << relative_errors.size() << " components, median relative error "
+            << median << ", 90th percentile " << p90 << "\n";
+  EXPECT_LE(median, 1e-4);
+}
+
+// The chain rule alone: ModelProjection::ChainRule of a known 2D gradient equals the finite
+// difference of Σ g · (x, y, σ) over the projected Gaussians.
+TEST_F(SogTrackerTest, ChainRuleMatchesFiniteDifferencesOfProjection) {
+  std::mt19937 rng(3);
+  const std::vector<ModelGaussian> gaussians = TrackingGaussians(model_, config_.forearm);
+  ModelProjection projection(model_, rig_, rig_.RgbCameraIndices(), gaussians);
+  const Pose pose = RandomPose(model_, rng);
+  std::vector<CameraSoG> cams;
+  projection.Project(pose, &cams);
+  std::vector<std::vector<Gradient2D>> g(cams.size());
+  std::uniform_real_distribution<double> u(-1, 1);
+  for (auto& cam : g) {
+    cam.resize(gaussians.size());
+    for (auto& x : cam) x = {u(rng), u(rng), u(rng)};
+  }
+  auto linear = [&](const Pose& p) {
+    std::vector<CameraSoG> c;
+    projection.Project(p, &c);
+    double sum = 0;
+    for (size_t i = 0; i < c.size(); ++i)
+      for (size_t j = 0; j < c[i].model.size(); ++j)
+        sum += g[i][j].dx * c[i].model[j].x + g[i][j].dy * c[i].model[j].y + g[i][j].dsigma * c[i].model[j].sigma;
+    return sum;
+  };
+  projection.Project(pose, &cams);
+  const Pose analytic = projection.ChainRule(g);
+  for (int k = 0; k < kNumParams; ++k) {
+    const double h = k < kRx ? 1e-3 : 1e-6;
+    Pose plus = pose, minus = pose;
+    plus[k] += h;
+    minus[k] -= h;
+    const double fd = (linear(plus) - linear(minus)) / (2 * h);
+    EXPECT_NEAR(analytic[k], fd, 1e-5 * std::max(1.0, std::abs(fd))) << kParamNames[k];
+  }
+}
+
+TEST_F(SogTrackerTest, ModelColoursConvertLikeImagePixels) {
+  const HsvColour white = RgbToHsv(Eigen::Vector3d(1, 1, 1));
+  EXPECT_EQ(white.h, 0);
+  EXPECT_EQ(white.s, 0);
+  EXPECT_FLOAT_EQ(white.v, 1);
+  const HsvColour red = RgbToHsv(Eigen::Vector3d(1, 0, 0));
+  EXPECT_EQ(red.h, 0);
+  EXPECT_FLOAT_EQ(red.s, 1);
+  const HsvColour blue = RgbToHsv(Eigen::Vector3d(0, 0, 1));
+  EXPECT_NEAR(blue.h, 2.0 / 3.0, 1e-6);
+}
+
+// From a perturbed start the optimiser climbs ε and comes back toward the rendered pose. The
+// perturbation is mostly global: a finger curled over the palm changes little in the image SoG
+// (its leaves are already explained by the palm), so finger angles are recovered less well.
+TEST_F(SogTrackerTest, OptimiseRecoversPerturbedPose) {
+  std::mt19937 rng(11);
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  double before_sum = 0, after_sum = 0;
+  for (int trial = 0; trial < 3; ++trial) {
+    Pose truth = RandomPose(model_, rng, 0.1);
+    truth.tail<20>() *= 0.4;  // a mostly open hand
+    const Scene scene = Render(model_, rig_, truth);
+    tracker.SetBackgrounds(scene.backgrounds);
+    tracker.SetImages(scene.frame);
+    Pose start = truth;
+    start[kTx] += 8;
+    start[kTy] -= 5;
+    start[kRx] += 0.06;
+    for (int k = kNumGlobalParams; k < kNumParams; ++k) start[k] += (k % 2 ? 0.05 : -0.05);
+    start = ClampToLimits(model_, start);
+    const OptimiseResult r = tracker.Optimise(start);
+    EXPECT_GT(r.energy, tracker.Evaluate(start).value);
+    EXPECT_TRUE(WithinLimits(model_, r.pose));
+    EXPECT_LE(r.iterations, config_.optimiser.max_iterations);
+    before_sum += MeanSiteErrorMm(model_, start, truth);
+    after_sum += MeanSiteErrorMm(model_, r.pose, truth);
+  }
+  std::cout << "mean site error: start " << before_sum / 3 << " mm, optimised " << after_sum / 3 << " mm\n";
+  // Measured: 13.1 mm -> 11.7 mm. The optimum of ε itself lies several mm from the rendered pose
+  // (the tracking model's Gaussians are not the rendered mesh; see the stage's notes), so only a
+  // decrease is asserted.
+  EXPECT_LT(after_sum, before_sum);
+}
+
+TEST_F(SogTrackerTest, NonFiniteStartPoseIsAnError) {
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  Pose start = RestPose(model_);
+  start[kIndexPipFlex] = std::nan("");
+  EXPECT_THROW(tracker.Optimise(start), Error);
+  start[kIndexPipFlex] = INFINITY;
+  EXPECT_THROW(tracker.Optimise(start), Error);
+  SogSequenceTracker sequence(&tracker);
+  EXPECT_THROW(sequence.Reset(start), Error);
+}
+
+// A frame that is all background leaves no image Gaussian: the pose is kept, nothing is NaN.
+TEST_F(SogTrackerTest, AllBackgroundFrameKeepsThePose) {
+  const Scene scene = Render(model_, rig_, ViewedPose(model_));
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  tracker.SetBackgrounds(scene.backgrounds);
+  FrameSet empty;
+  empty.rgb = scene.backgrounds;
+  empty.rgb_present.assign(scene.backgrounds.size(), true);
+  SogSequenceTracker sequence(&tracker);
+  const Pose initial = ViewedPose(model_);
+  sequence.Reset(initial);
+  const SequenceFrameResult r = sequence.Track(empty);
+  EXPECT_FALSE(r.tracked);
+  EXPECT_EQ(tracker.ImageGaussianCount(), 0);
+  EXPECT_TRUE(r.pose.allFinite());
+  EXPECT_EQ(r.pose, initial);
+  const SogEnergy e = tracker.Evaluate(initial);  // no image: ε = 0, gradient 0, not NaN
+  EXPECT_TRUE(std::isfinite(e.value));
+  EXPECT_TRUE(e.gradient.allFinite());
+}
+
+// A camera without an image this frame contributes nothing; the others still track.
+TEST_F(SogTrackerTest, MissingCameraIsSkipped) {
+  const Pose truth = ViewedPose(model_);
+  Scene scene = Render(model_, rig_, truth);
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  tracker.SetBackgrounds(scene.backgrounds);
+  tracker.SetImages(scene.frame);
+  const int all = tracker.ImageGaussianCount();
+  scene.frame.rgb[1] = cv::Mat();
+  scene.frame.rgb_present[1] = false;
+  tracker.SetImages(scene.frame);
+  EXPECT_GT(tracker.ImageGaussianCount(), 0);
+  EXPECT_LT(tracker.ImageGaussianCount(), all);
+  const OptimiseResult r = tracker.Optimise(truth);
+  EXPECT_TRUE(r.pose.allFinite());
+}
+
+TEST_F(SogTrackerTest, ImageOfTheWrongSizeIsAnError) {
+  Scene scene = Render(model_, rig_, ViewedPose(model_));
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  cv::Mat small(100, 100, CV_8UC3, cv::Scalar(0, 0, 0));
+  scene.frame.rgb[2] = small;
+  EXPECT_THROW(tracker.SetImages(scene.frame), Error);
+  scene.backgrounds[0] = small;
+  EXPECT_THROW(tracker.SetBackgrounds(scene.backgrounds), Error);
+}
+
+// Θ0 = Θ(t−1) + α (Θ(t−1) − Θ(t−2)) once two frames have been tracked; the initial pose before.
+TEST_F(SogTrackerTest, SequenceExtrapolatesTheStartPose) {
+  const Scene scene = Render(model_, rig_, ViewedPose(model_));
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  tracker.SetBackgrounds(scene.backgrounds);
+  SogSequenceTracker sequence(&tracker);
+  const Pose initial = [this] { Pose p = ViewedPose(model_); p[kTx] += 5; return p; }();
+  sequence.Reset(initial);
+  EXPECT_EQ(sequence.StartPose(), initial);
+  const Pose a = sequence.Track(scene.frame).pose;
+  EXPECT_EQ(sequence.StartPose(), a);
+  const Pose b = sequence.Track(scene.frame).pose;
+  const Pose expected = b + config_.optimiser.extrapolation * (b - a);
+  EXPECT_TRUE(sequence.StartPose().isApprox(expected, 1e-12));
+}
+
+TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
+  const TrackerConfig c = DefaultTrackerConfig();
+  EXPECT_GE(c.optimiser.max_iterations, 1);
+  EXPECT_DOUBLE_EQ(c.optimiser.limit_weight, 0.1);
+  EXPECT_DOUBLE_EQ(c.optimiser.extrapolation, 0.5);
+  const TrackerConfig d = ParseTrackerConfig("%YAML:1.0\n---\noptimiser:\n  max_iterations: 7\n", "t.yaml");
+  EXPECT_EQ(d.optimiser.max_iterations, 7);
+  try {
+    ParseTrackerConfig("%YAML:1.0\n---\noptimiser:\n  max_iterations: 0\n", "t.yaml");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("t.yaml: optimiser.max_iterations"), std::string::npos) << e.what();
+  }
+  try {
+    ParseTrackerConfig("%YAML:1.0\n---\nenergy:\n  colour_radius: abc\n", "t.yaml");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("colour_radius"), std::string::npos) << e.what();
+  }
+  EXPECT_THROW(LoadTrackerConfig("/nonexistent/tracker.yaml"), Error);
+}
+
+}  // namespace
+}  // namespace handtrack
