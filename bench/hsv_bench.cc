@@ -6,6 +6,7 @@
 #include <memory>
 #include <opencv2/imgproc.hpp>
 
+#include "bench_context.h"
 #include "generative/hsv_image.h"
 #include "gpu/context.h"
 #include "handtrack/error.h"
@@ -17,17 +18,6 @@ cv::Mat RandomImage(int width, int height) {
   cv::Mat bgr(height, width, CV_8UC3);
   cv::randu(bgr, 0, 256);
   return bgr;
-}
-
-gpu::Context* SharedContext() {
-  static std::unique_ptr<gpu::Context> ctx = [] {
-    try {
-      return std::make_unique<gpu::Context>(gpu::ContextOptions::FromEnvironment());
-    } catch (const Error&) {
-      return std::unique_ptr<gpu::Context>();
-    }
-  }();
-  return ctx.get();
 }
 
 void BM_HsvCpu(benchmark::State& state) {
@@ -42,7 +32,7 @@ void BM_HsvCpu(benchmark::State& state) {
 }
 
 void BM_HsvVulkan(benchmark::State& state) {
-  gpu::Context* ctx = SharedContext();
+  gpu::Context* ctx = BenchVulkanContext();
   if (ctx == nullptr) {
     state.SkipWithError("no Vulkan device");
     return;

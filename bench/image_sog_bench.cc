@@ -7,6 +7,7 @@
 #include <memory>
 #include <numbers>
 
+#include "bench_context.h"
 #include "generative/hsv_image.h"
 #include "generative/image_sog.h"
 #include "gpu/context.h"
@@ -44,17 +45,6 @@ const Frame& RenderedFrame5() {
   return frame;
 }
 
-gpu::Context* SharedContext() {
-  static std::unique_ptr<gpu::Context> ctx = [] {
-    try {
-      return std::make_unique<gpu::Context>(gpu::ContextOptions::FromEnvironment());
-    } catch (const Error&) {
-      return std::unique_ptr<gpu::Context>();
-    }
-  }();
-  return ctx.get();
-}
-
 void Report(benchmark::State& state, size_t leaves, size_t cameras) {
   state.counters["leaves_per_camera"] = static_cast<double>(leaves) / static_cast<double>(cameras);
   state.counters["cameras"] = static_cast<double>(cameras);
@@ -86,7 +76,7 @@ void BM_ImageSoG5CamerasCpu(benchmark::State& state) {
 }
 
 void BM_ImageSoG5CamerasVulkan(benchmark::State& state) {
-  gpu::Context* ctx = SharedContext();
+  gpu::Context* ctx = BenchVulkanContext();
   if (ctx == nullptr) {
     state.SkipWithError("no Vulkan device");
     return;

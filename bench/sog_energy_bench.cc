@@ -11,6 +11,7 @@
 #include <memory>
 #include <random>
 
+#include "bench_context.h"
 #include "generative/sog_energy.h"
 #include "gpu/context.h"
 #include "handtrack/error.h"
@@ -61,17 +62,6 @@ Scene RandomScene(int images_per_camera) {
   return scene;
 }
 
-gpu::Context* SharedContext() {
-  static std::unique_ptr<gpu::Context> ctx = [] {
-    try {
-      return std::make_unique<gpu::Context>(gpu::ContextOptions::FromEnvironment());
-    } catch (const Error&) {
-      return std::unique_ptr<gpu::Context>();
-    }
-  }();
-  return ctx.get();
-}
-
 void Run(benchmark::State& state, SimilarityEvaluator& evaluator) {
   const Scene scene = RandomScene(static_cast<int>(state.range(0)));
   SimilarityResult result;
@@ -95,7 +85,7 @@ void BM_SogEnergyCpu(benchmark::State& state) {
 }
 
 void BM_SogEnergyVulkan(benchmark::State& state) {
-  gpu::Context* ctx = SharedContext();
+  gpu::Context* ctx = BenchVulkanContext();
   if (ctx == nullptr) {
     state.SkipWithError("no Vulkan device");
     return;

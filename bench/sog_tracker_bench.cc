@@ -6,6 +6,7 @@
 
 #include <memory>
 
+#include "bench_context.h"
 #include "generative/sog_tracker.h"
 #include "generative/tracker_config.h"
 #include "gpu/context.h"
@@ -16,17 +17,6 @@
 
 namespace handtrack {
 namespace {
-
-gpu::Context* SharedContext() {
-  static std::unique_ptr<gpu::Context> ctx = [] {
-    try {
-      return std::make_unique<gpu::Context>(gpu::ContextOptions::FromEnvironment());
-    } catch (const Error&) {
-      return std::unique_ptr<gpu::Context>();
-    }
-  }();
-  return ctx.get();
-}
 
 struct BenchScene {
   HandModel model = DefaultHandModel();
@@ -86,7 +76,7 @@ void RunFrame(benchmark::State& state, Backend backend, gpu::Context* ctx) {
 void BM_SogFrameCpu(benchmark::State& state) { RunFrame(state, Backend::kCpu, nullptr); }
 
 void BM_SogFrameVulkan(benchmark::State& state) {
-  gpu::Context* ctx = SharedContext();
+  gpu::Context* ctx = BenchVulkanContext();
   if (ctx == nullptr) {
     state.SkipWithError("no Vulkan device");
     return;
