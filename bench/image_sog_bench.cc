@@ -5,7 +5,6 @@
 #include <benchmark/benchmark.h>
 
 #include <memory>
-#include <numbers>
 
 #include "bench_context.h"
 #include "generative/hsv_image.h"
@@ -28,9 +27,7 @@ const Frame& RenderedFrame5() {
   static const Frame frame = [] {
     const HandModel model = DefaultHandModel();
     const Renderer renderer(model, DefaultRig(), RenderOptions(), 1);
-    Pose pose = RestPose(model, Eigen::Vector3d(0, 80, 380));
-    pose[kRx] = std::numbers::pi;
-    const RenderedFrame rendered = renderer.Render(pose, 0);
+    const RenderedFrame rendered = renderer.Render(PalmTowardDepthCamera(model), 0);
     Frame f;
     CpuHsvConverter hsv;
     for (size_t c = 0; c < rendered.rgb.size(); ++c) {

@@ -4,7 +4,6 @@
 // Run: build/bench/render_bench --benchmark_out=render.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
 
-#include <numbers>
 
 #include "model/kinematics.h"
 #include "model/model_io.h"
@@ -14,12 +13,6 @@
 
 namespace handtrack {
 namespace {
-
-Pose DemoPose(const HandModel& model) {
-  Pose pose = RestPose(model, Eigen::Vector3d(0, 80, 380));
-  pose[kRx] = std::numbers::pi;
-  return pose;
-}
 
 void SetFps(benchmark::State& state) {
   state.counters["fps"] = benchmark::Counter(static_cast<double>(state.iterations()),
@@ -34,7 +27,7 @@ void BM_RenderFullRig(benchmark::State& state) {
   options.motion_blur_subframes = static_cast<int>(state.range(0));
   options.num_threads = static_cast<int>(state.range(1));
   const Renderer renderer(model, DefaultRig(), options, 1);
-  const Pose previous = DemoPose(model);
+  const Pose previous = PalmTowardDepthCamera(model);
   Pose pose = previous;
   pose[kTx] += 10.0;
   pose[kIndexPipFlex] = 0.4;
@@ -58,7 +51,7 @@ void BM_RasteriseOneCamera(benchmark::State& state) {
   const Rig rig = DefaultRig();
   const Camera& camera = rig.cameras[rig.RgbCameraIndices()[0]];
   HandKinematics kinematics(model);
-  kinematics.Update(DemoPose(model));
+  kinematics.Update(PalmTowardDepthCamera(model));
   const std::vector<Eigen::Vector3f> vertices = kinematics.MeshVertices();
   const std::vector<Eigen::Vector3f> normals = render::VertexNormals(vertices, model.mesh.triangles);
   const std::vector<Eigen::Vector3f> colours(vertices.size(), Eigen::Vector3f(130, 160, 215));

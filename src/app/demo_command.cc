@@ -38,8 +38,7 @@ struct DemoOptions {
 
 // A relaxed open right hand, palm toward the depth camera, fingers up, in the rig's workspace.
 Pose DemoPose(const HandModel& model) {
-  Pose pose = RestPose(model, Eigen::Vector3d(0, 80, 380));
-  pose[kRx] = std::numbers::pi;  // local z (palmar) -> world -z: the palm faces the depth camera
+  Pose pose = PalmTowardDepthCamera(model);
   const double deg = std::numbers::pi / 180.0;
   pose[kThumbCmcAbd] = 20 * deg;
   pose[kThumbMcpFlex] = 15 * deg;

@@ -1,5 +1,7 @@
 #include "model/hand_model.h"
 
+#include <numbers>
+
 #include "model/joint_limits.h"
 
 namespace handtrack {
@@ -17,6 +19,12 @@ Pose RestPose(const HandModel& model, const Eigen::Vector3d& origin) {
   Pose pose = ClampToLimits(model, Pose::Zero());
   pose.segment<3>(kTx) = origin;
   pose.segment<3>(kRx).setZero();
+  return pose;
+}
+
+Pose PalmTowardDepthCamera(const HandModel& model, const Eigen::Vector3d& wrist) {
+  Pose pose = RestPose(model, wrist);
+  pose[kRx] = std::numbers::pi;  // local z (palmar) -> world -z, local y (fingers) -> world -y
   return pose;
 }
 

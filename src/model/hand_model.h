@@ -80,4 +80,11 @@ struct HandModel {
 // The rest pose: zero angles (clamped into the limits), identity rotation, the wrist at `origin`.
 Pose RestPose(const HandModel& model, const Eigen::Vector3d& origin = Eigen::Vector3d(0, 0, 400));
 
+// The rest pose turned by pi about x, so the palm faces a camera at the world origin looking along
+// +z (the depth camera of a dataset) with the fingers up (world -y): the hand of the demo, the
+// renderer's and quadtree's tests and the benchmarks. The default wrist position puts the whole
+// hand in the default rig's workspace.
+Pose PalmTowardDepthCamera(const HandModel& model,
+                           const Eigen::Vector3d& wrist = Eigen::Vector3d(0, 80, 380));
+
 }  // namespace handtrack

@@ -4,7 +4,6 @@
 
 #include <cmath>
 #include <cstring>
-#include <numbers>
 #include <cstdio>
 #include <random>
 
@@ -322,9 +321,7 @@ TEST_F(VulkanQuadtreeTest, MatchesCpuOnARenderedHand) {
   // The default rig's five cameras over their static backgrounds, as the tracker sees them.
   const HandModel model = DefaultHandModel();
   const Renderer renderer(model, DefaultRig(), RenderOptions(), 3);
-  Pose pose = RestPose(model, Eigen::Vector3d(0, 80, 380));
-  pose[kRx] = std::numbers::pi;
-  const RenderedFrame frame = renderer.Render(pose, 0);
+  const RenderedFrame frame = renderer.Render(PalmTowardDepthCamera(model), 0);
   CpuHsvConverter hsv;
   auto cpu = MakeCpuQuadtreeBuilder(QuadtreeOptions());
   auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());

@@ -6,7 +6,6 @@
 #include <algorithm>
 #include <cmath>
 #include <limits>
-#include <numbers>
 #include <opencv2/imgproc.hpp>
 #include <random>
 #include <string>
@@ -22,13 +21,10 @@
 namespace handtrack {
 namespace {
 
-constexpr double kPi = std::numbers::pi;
 
 // The palm faces the depth camera with the fingers up (world -y), the wrist at (0, 80, z).
 Pose DemoPose(const HandModel& model, double z = 380.0) {
-  Pose pose = RestPose(model, Eigen::Vector3d(0, 80, z));
-  pose[kRx] = kPi;
-  return pose;
+  return PalmTowardDepthCamera(model, Eigen::Vector3d(0, 80, z));
 }
 
 // A handful of different hand shapes and orientations in the workspace.
