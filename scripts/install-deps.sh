@@ -12,6 +12,8 @@ PACKAGES=(
   libaravis-dev libusb-1.0-0-dev aravis-tools
   libgtest-dev libgmock-dev libbenchmark-dev
   libcli11-dev nlohmann-json3-dev
+  # tests only: a virtual X display for the live overlay window
+  xvfb
 )
 
 missing=()

@@ -14,6 +14,8 @@ add_library(handtrack_app STATIC
   record_command.cc
   serve_fake_command.cc
   live_track.cc
+  live_window.cc
+  method_tracker.cc
   train_detector_command.cc
   detect_command.cc
   detections_overlay.cc
@@ -35,6 +37,7 @@ target_link_libraries(handtrack_app PUBLIC
   opencv_imgproc
   opencv_imgcodecs
   opencv_videoio
+  opencv_highgui
   nlohmann_json::nlohmann_json
 )
 

@@ -122,33 +122,21 @@ std::string Synthesise(const DemoOptions& o) {
 
 // Tracks the sequence with `method` into DIR/<name>.csv and DIR/<name>.stats.json, prints the
 // speed and the stages, and returns the run scored against the ground truth.
-EvalRun TrackAndScore(const DemoOptions& o, const std::string& sequence, const std::string& method,
-                      const std::string& name) {
-  const std::filesystem::path out(o.out);
-  TrackOptions track;
-  track.dir = sequence;
-  track.method = method;
-  track.backend = o.backend;
-  track.device = o.device;
-  track.model = (std::filesystem::path(sequence) / "hand_model.yaml").string();
-  track.out = (out / (name + ".csv")).string();
-  track.stats = (out / (name + ".stats.json")).string();
-  RunTrack(track);
-  std::ifstream in(track.stats);
-  const nlohmann::json stats = nlohmann::json::parse(in);
+// Tracks the demo sequence with `method`, prints the stage times and the mean error.
+EvalRun TrackAndReport(const DemoOptions& o, const std::string& sequence, const std::string& method,
+                       const std::string& name) {
+  MethodOptions tracker;
+  tracker.method = method;
+  tracker.backend = o.backend;
+  tracker.device = o.device;
+  const ScoredTrack scored = TrackAndScore(sequence, tracker, (std::filesystem::path(o.out) / name).string());
   std::cout << "  stages, mean ms per frame:";
-  for (const auto& [stage, ms] : stats["stage_ms"].items()) {
+  for (const auto& [stage, ms] : scored.stats["stage_ms"].items()) {
     std::cout << " " << stage << " " << std::setprecision(2) << ms.get<double>();
   }
-  std::cout << "\n";
-  EvalRun run;
-  run.label = method;
-  run.ground_truth = (std::filesystem::path(sequence) / "annotations" / "Pos3D.txt").string();
-  run.poses = track.out;
-  run.report = Evaluate(ReadPos3D(run.ground_truth), ReadPoseSites(run.poses));
-  std::cout << "  mean error against the ground truth: " << std::setprecision(2)
-            << run.report.mean_error_mm << " mm over " << run.report.frames << " frames\n";
-  return run;
+  std::cout << "\n  mean error against the ground truth: " << std::setprecision(2)
+            << scored.run.report.mean_error_mm << " mm over " << scored.run.report.frames << " frames\n";
+  return scored.run;
 }
 
 int RunDemo(const DemoOptions& o) {
@@ -176,8 +164,8 @@ int RunDemo(const DemoOptions& o) {
   if (!first_rgb.empty()) TimeHsv(o, first_rgb);  // first: a bad --device fails before the long part
   const std::string sequence = Synthesise(o);
   const std::filesystem::path out(o.out);
-  const EvalRun hybrid = TrackAndScore(o, sequence, "hybrid", "poses_hybrid");
-  const EvalRun sog = TrackAndScore(o, sequence, "sog", "poses_sog");
+  const EvalRun hybrid = TrackAndReport(o, sequence, "hybrid", "poses_hybrid");
+  const EvalRun sog = TrackAndReport(o, sequence, "sog", "poses_sog");
   const std::string plot = (out / "errors.png").string();
   WriteErrorPlot({hybrid, sog}, plot, PlotOptions{.title = "error per frame, " + o.motion});
   std::cout << "  wrote " << plot << "\n";

@@ -1,7 +1,8 @@
 #pragma once
 
-// `handtrack track --live --rig RIG.yaml`: the tracker on a live rig (io/rig_capture.h), each
-// newest complete FrameSet through the same SogSequenceTracker as offline `track`.
+// `handtrack track --live --rig RIG.yaml`: the tracker on a live rig (io/rig_capture.h): each
+// newest complete FrameSet through the same MethodTracker as offline `track`, with an overlay
+// window where a display exists (app/live_window.h). RunLiveTrack is declared in app/track.h.
 #include <CLI/CLI.hpp>
 #include <string>
 
@@ -12,19 +13,14 @@ namespace handtrack::app {
 struct LiveTrackFlags {
   bool enabled = false;       // --live
   std::string rig;            // --rig: cameras with `source:` blocks
-  std::string init_pose;      // --init-pose: a pose.csv (frame + 26 parameters); its first row
+  std::string init_pose;      // --init-pose: a pose.csv (frame + 26 parameters); its first row.
+                              // Empty: the first pose comes from depth (as --init rest)
   std::string backgrounds;    // --backgrounds: a directory with background/<camera>.png
-  double timeout_s = 5.0;     // --live-timeout: pause message / give up after this long without a set
+  std::string display = "auto";  // --display: auto | off (app/live_window.h)
+  double timeout_s = 5.0;     // --live-timeout: give up after this long without a set
   CaptureFlags capture;
 };
 
-// What `track` already parsed and the live loop shares.
-struct LiveTrackCommon {
-  std::string out, method, backend, model, config, stats;
-  int frames = 0;
-};
-
 void AddLiveTrackFlags(CLI::App* cmd, LiveTrackFlags* flags);
-int RunLiveTrack(const LiveTrackFlags& live, const LiveTrackCommon& common);
 
 }  // namespace handtrack::app

@@ -80,3 +80,52 @@ void DrawModelOverlay(const HandKinematics& hand, const Camera& camera, cv::Mat*
 }
 
 }  // namespace handtrack
+
+namespace handtrack {
+
+cv::Mat ColouriseDepth(const cv::Mat& depth, double unit_mm) {
+  cv::Mat mm, scaled, colour;
+  depth.convertTo(mm, CV_32F, unit_mm);
+  const double near_mm = 200, far_mm = 1000;
+  mm.convertTo(scaled, CV_8U, -255.0 / (far_mm - near_mm), 255.0 * far_mm / (far_mm - near_mm));
+  cv::applyColorMap(scaled, colour, cv::COLORMAP_JET);
+  colour.setTo(cv::Scalar(0, 0, 0), depth == 0);
+  return colour;
+}
+
+std::vector<cv::Mat> FrameViews(const FrameSet& frame, const Rig& rig, std::vector<const Camera*>* cameras) {
+  std::vector<cv::Mat> views;
+  cameras->clear();
+  const std::vector<int> rgb = rig.RgbCameraIndices();
+  for (size_t k = 0; k <= rgb.size(); ++k) {
+    const bool is_depth = k == rgb.size();
+    if (is_depth && rig.DepthCameraIndex() < 0) break;
+    const Camera& camera = rig.cameras[is_depth ? rig.DepthCameraIndex() : rgb[k]];
+    cv::Mat view;
+    if (is_depth && !frame.depth.empty()) view = ColouriseDepth(frame.depth, camera.depth_unit_mm);
+    if (!is_depth && k < frame.rgb.size() && !frame.rgb[k].empty()) view = frame.rgb[k].clone();
+    if (view.empty()) view = cv::Mat(camera.height, camera.width, CV_8UC3, cv::Scalar(0, 0, 0));
+    cv::putText(view, camera.name, {4, 14}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {255, 255, 255}, 1, cv::LINE_AA);
+    views.push_back(view);
+    cameras->push_back(&camera);
+  }
+  return views;
+}
+
+cv::Mat Mosaic(const std::vector<cv::Mat>& views) {
+  const int cols = std::max(1, std::min<int>(3, static_cast<int>(views.size())));
+  int w = 0, h = 0;
+  for (const cv::Mat& v : views) {
+    w = std::max(w, v.cols);
+    h = std::max(h, v.rows);
+  }
+  const int rows = (static_cast<int>(views.size()) + cols - 1) / cols;
+  cv::Mat mosaic(std::max(1, rows * h), std::max(1, cols * w), CV_8UC3, cv::Scalar(0, 0, 0));
+  for (size_t i = 0; i < views.size(); ++i) {
+    views[i].copyTo(mosaic(cv::Rect(static_cast<int>(i % cols) * w, static_cast<int>(i / cols) * h,
+                                    views[i].cols, views[i].rows)));
+  }
+  return mosaic;
+}
+
+}  // namespace handtrack

@@ -100,24 +100,15 @@ std::string Slug(const std::string& name) {
 
 Cell TrackOne(const ReportOptions& o, const fs::path& sequence, const std::string& name,
               const std::string& method) {
-  const fs::path poses = fs::path(o.out) / "poses" / (Slug(name) + "." + Slug(method));
-  TrackOptions track;
-  track.dir = sequence.string();
-  track.method = method;
-  track.backend = o.backend;
-  track.model = (sequence / "hand_model.yaml").string();
-  track.out = poses.string() + ".csv";
-  track.stats = poses.string() + ".stats.json";
-  RunTrack(track);
+  MethodOptions tracker;
+  tracker.method = method;
+  tracker.backend = o.backend;
+  ScoredTrack scored =
+      TrackAndScore(sequence.string(), tracker, (fs::path(o.out) / "poses" / (Slug(name) + "." + Slug(method))).string());
   Cell cell;
-  std::ifstream in(track.stats);
-  const nlohmann::json stats = nlohmann::json::parse(in);
-  cell.fps = stats["fps"].get<double>();
-  cell.stage_ms = stats["stage_ms"];
-  cell.run.label = method;
-  cell.run.ground_truth = (sequence / "annotations" / "Pos3D.txt").string();
-  cell.run.poses = track.out;
-  cell.run.report = Evaluate(ReadPos3D(cell.run.ground_truth), ReadPoseSites(cell.run.poses));
+  cell.fps = scored.stats["fps"].get<double>();
+  cell.stage_ms = scored.stats["stage_ms"];
+  cell.run = std::move(scored.run);
   cell.mean_error_mm = cell.run.report.mean_error_mm;
   return cell;
 }

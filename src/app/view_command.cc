@@ -24,17 +24,6 @@ namespace {
 const cv::Scalar kTruthColour(40, 255, 40);     // green: ground truth
 const cv::Scalar kEstimateColour(255, 120, 0);  // blue: the tracker's estimate
 
-// Depth in mm as a colour image: near is warm, far is cold, no measurement is black.
-cv::Mat ColouriseDepth(const cv::Mat& depth, double unit_mm) {
-  cv::Mat mm, scaled, colour;
-  depth.convertTo(mm, CV_32F, unit_mm);
-  const double near_mm = 200, far_mm = 1000;
-  mm.convertTo(scaled, CV_8U, -255.0 / (far_mm - near_mm), 255.0 * far_mm / (far_mm - near_mm));
-  cv::applyColorMap(scaled, colour, cv::COLORMAP_JET);
-  colour.setTo(cv::Scalar(0, 0, 0), depth == 0);
-  return colour;
-}
-
 void DrawSites(const SiteFrame& sites, const Camera& camera, const cv::Scalar& colour, cv::Mat* image) {
   for (int s = 0; s < kNumSites; ++s) {
     Eigen::Vector2d p;
@@ -42,23 +31,6 @@ void DrawSites(const SiteFrame& sites, const Camera& camera, const cv::Scalar& c
       cv::drawMarker(*image, cv::Point(cvRound(p.x()), cvRound(p.y())), colour, cv::MARKER_CROSS, 8, 2);
     }
   }
-}
-
-// The images of one frame side by side, three to a row.
-cv::Mat Mosaic(const std::vector<cv::Mat>& views) {
-  const int cols = std::min<int>(3, static_cast<int>(views.size()));
-  int w = 0, h = 0;
-  for (const cv::Mat& v : views) {
-    w = std::max(w, v.cols);
-    h = std::max(h, v.rows);
-  }
-  const int rows = (static_cast<int>(views.size()) + cols - 1) / cols;
-  cv::Mat mosaic(rows * h, cols * w, CV_8UC3, cv::Scalar(0, 0, 0));
-  for (size_t i = 0; i < views.size(); ++i) {
-    views[i].copyTo(mosaic(cv::Rect(static_cast<int>(i % cols) * w, static_cast<int>(i / cols) * h,
-                                    views[i].cols, views[i].rows)));
-  }
-  return mosaic;
 }
 
 }  // namespace
@@ -93,23 +65,17 @@ int RunView(const ViewOptions& o) {
     if (has_truth) truth.Update(truth_poses[i].pose);
     const auto it = estimate_of.find(frame.index);
     if (it != estimate_of.end()) estimate.Update(it->second->pose);
-    std::vector<cv::Mat> views;
-    const std::vector<int> rgb = rig.RgbCameraIndices();
-    for (size_t k = 0; k <= rgb.size(); ++k) {
-      const bool is_depth = k == rgb.size();
-      if (is_depth && !reader.has_depth()) break;
-      const Camera& camera = rig.cameras[is_depth ? rig.DepthCameraIndex() : rgb[k]];
-      cv::Mat view = is_depth ? ColouriseDepth(frame.depth, camera.depth_unit_mm) : frame.rgb[k].clone();
-      if (view.empty()) view = cv::Mat(camera.height, camera.width, CV_8UC3, cv::Scalar(0, 0, 0));
+    std::vector<const Camera*> cameras;
+    std::vector<cv::Mat> views = FrameViews(frame, rig, &cameras);
+    for (size_t k = 0; k < views.size(); ++k) {
+      const Camera& camera = *cameras[k];
       if (has_truth) {
-        DrawModelOverlay(truth, camera, &view, /*draw_gaussians=*/false, kTruthColour);
+        DrawModelOverlay(truth, camera, &views[k], /*draw_gaussians=*/false, kTruthColour);
       } else if (i < static_cast<int>(truth_sites.size())) {
-        DrawSites(truth_sites[i], camera, kTruthColour, &view);
+        DrawSites(truth_sites[i], camera, kTruthColour, &views[k]);
       }
-      if (it != estimate_of.end()) DrawModelOverlay(estimate, camera, &view, false, kEstimateColour);
-      if (is_depth && detections.count(frame.index)) DrawDetections(detections.at(frame.index), &view);
-      cv::putText(view, camera.name, {4, 14}, cv::FONT_HERSHEY_SIMPLEX, 0.4, {255, 255, 255}, 1, cv::LINE_AA);
-      views.push_back(view);
+      if (it != estimate_of.end()) DrawModelOverlay(estimate, camera, &views[k], false, kEstimateColour);
+      if (camera.kind == CameraKind::kDepth && detections.count(frame.index)) DrawDetections(detections.at(frame.index), &views[k]);
     }
     const cv::Mat mosaic = Mosaic(views);
     const std::string path = (std::filesystem::path(o.out) / FrameFileName(frame.index)).string();

@@ -27,15 +27,15 @@ using testing::OneLine;
 using testing::RunHandtrack;
 using testing::TempDir;
 
-// `handtrack serve-fake ...` in the background until Stop (SIGTERM).
-class ServeFake {
+// A shell command in the background until Stop (SIGTERM).
+class Background {
  public:
-  ServeFake(const std::string& args, const fs::path& log) {
-    const std::string cmd = "exec " HANDTRACK_BINARY " serve-fake " + args + " >" + log.string() + " 2>&1";
+  Background(const std::string& command, const fs::path& log) {
+    const std::string cmd = "exec " + command + " >" + log.string() + " 2>&1";
     const char* argv[] = {"sh", "-c", cmd.c_str(), nullptr};
     if (posix_spawn(&pid_, "/bin/sh", nullptr, nullptr, const_cast<char**>(argv), environ) != 0) pid_ = -1;
   }
-  ~ServeFake() { Stop(); }
+  ~Background() { Stop(); }
   // Waits until `file` exists (the fakes are listening) or the server died.
   bool WaitFor(const fs::path& file, double seconds) {
     const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
@@ -63,6 +63,31 @@ class ServeFake {
  private:
   pid_t pid_ = -1;
 };
+
+// `handtrack serve-fake ARGS` in the background.
+class ServeFake : public Background {
+ public:
+  ServeFake(const std::string& args, const fs::path& log) : Background(HANDTRACK_BINARY " serve-fake " + args, log) {}
+};
+
+// The mean distance between the sites of two poses files' first `frames` rows.
+double MeanSiteDifferenceMm(const fs::path& a_csv, const fs::path& b_csv, int frames) {
+  const std::vector<PoseRecord> a = ReadPosesCsv(a_csv.string());
+  const std::vector<PoseRecord> b = ReadPosesCsv(b_csv.string());
+  EXPECT_EQ(a.size(), static_cast<size_t>(frames));
+  EXPECT_EQ(b.size(), static_cast<size_t>(frames));
+  double sum = 0;
+  int n = 0;
+  for (size_t i = 0; i < std::min(a.size(), b.size()); ++i) {
+    EXPECT_EQ(a[i].frame, b[i].frame);
+    EXPECT_EQ(a[i].winner, b[i].winner) << "frame " << a[i].frame;
+    for (int s = 0; s < kNumSites; ++s) {
+      sum += (a[i].sites.position[s] - b[i].sites.position[s]).norm();
+      ++n;
+    }
+  }
+  return n > 0 ? sum / n : 1e9;
+}
 
 bool Same(const cv::Mat& a, const cv::Mat& b) {
   return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
@@ -137,7 +162,7 @@ TEST(LiveCli, CamerasChecksARigWithoutBroadcasting) {
 }
 
 // Live tracking of the fakes serving a synthetic sequence gives the offline poses: the same
-// frames through the same SogSequenceTracker. The rate is low enough for a loaded 2-core
+// frames through the same MethodTracker. The rate is low enough for a loaded 2-core
 // machine to track every set (the test checks that no set was skipped for a newer one).
 TEST(LiveCli, LiveTrackingOfServedFramesEqualsOfflineTracking) {
   constexpr int kFrames = 10;
@@ -165,21 +190,89 @@ TEST(LiveCli, LiveTrackingOfServedFramesEqualsOfflineTracking) {
   EXPECT_GT(stats["fps"].get<double>(), 0.0);
   EXPECT_GT(stats["latency_ms"]["mean"].get<double>(), 0.0);
 
-  const std::vector<PoseRecord> a = ReadPosesCsv((dir / "offline.csv").string());
-  const std::vector<PoseRecord> b = ReadPosesCsv((dir / "live.csv").string());
-  ASSERT_EQ(a.size(), static_cast<size_t>(kFrames));
-  ASSERT_EQ(b.size(), static_cast<size_t>(kFrames));
-  double sum = 0;
-  int n = 0;
-  for (int i = 0; i < kFrames; ++i) {
-    for (int s = 0; s < kNumSites; ++s) {
-      sum += (a[i].sites.position[s] - b[i].sites.position[s]).norm();
-      ++n;
-    }
-  }
-  const double mean_mm = sum / n;
+  const double mean_mm = MeanSiteDifferenceMm(dir / "offline.csv", dir / "live.csv", kFrames);
   std::cout << "live vs offline: mean site difference " << mean_mm << " mm over " << kFrames << " frames\n";
   EXPECT_LE(mean_mm, 0.5);
+}
+
+// The default method live: the hybrid tracker, its first pose from depth (no --init-pose), gives
+// what offline `track --init rest` gives, frame for frame and winner for winner.
+TEST(LiveCli, LiveHybridTrackingFromDepthEqualsOfflineTracking) {
+  constexpr int kFrames = 8;
+  const fs::path dir = TempDir("live_hybrid");
+  const fs::path source = dir / "source", rig = dir / "rig.yaml";
+  const auto synth = RunHandtrack("synth --motion fingerwave --frames 20 --seed 1 --out " + source.string());
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  const std::string tracker = " --method hybrid --backend cpu --model " + (source / "hand_model.yaml").string() +
+                              " --frames " + std::to_string(kFrames);
+  const auto offline = RunHandtrack("track " + source.string() + " --init rest --out " +
+                                    (dir / "offline.csv").string() + tracker);
+  ASSERT_EQ(offline.status, 0) << offline.err;
+
+  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 3 --first-host 140",
+                   dir / "serve.log");
+  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+  const auto live = RunHandtrack("track --live --rig " + rig.string() + " --out " + (dir / "live.csv").string() +
+                                 tracker + " --backgrounds " + source.string() +
+                                 " --display off --sync-clock device --stats " + (dir / "live.json").string());
+  EXPECT_EQ(server.Stop(), 0);
+  ASSERT_EQ(live.status, 0) << live.err;
+  EXPECT_NE(live.err.find("headless: --display off"), std::string::npos) << live.err;
+  const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
+  ASSERT_EQ(stats["sets_superseded"].get<int>(), 0) << "the tracker fell behind and skipped frames: " << live.out;
+  EXPECT_EQ(stats["method"], "hybrid");
+  EXPECT_FALSE(stats["window"].get<bool>());
+  const double mean_mm = MeanSiteDifferenceMm(dir / "offline.csv", dir / "live.csv", kFrames);
+  std::cout << "live hybrid vs offline: mean site difference " << mean_mm << " mm over " << kFrames << " frames\n";
+  EXPECT_LE(mean_mm, 0.5);
+}
+
+// A display number no X server uses yet.
+int FreeDisplayNumber() {
+  for (int n = 100 + ::getpid() % 400;; ++n) {
+    if (!fs::exists("/tmp/.X11-unix/X" + std::to_string(n)) && !fs::exists("/tmp/.X" + std::to_string(n) + "-lock")) {
+      return n;
+    }
+  }
+}
+
+// With an X display the live tracker opens its overlay window (on Xvfb, a virtual display);
+// with an unreachable one it says so and runs headless, as it does with --display off.
+TEST(LiveCli, LiveTrackingOpensTheOverlayWindowWhereADisplayExists) {
+  const char* xvfb = "/usr/bin/Xvfb";
+  if (!fs::exists(xvfb)) GTEST_SKIP() << xvfb << " is not installed (Debian package xvfb)";
+  const fs::path dir = TempDir("live_window");
+  const fs::path source = dir / "source", rig = dir / "rig.yaml";
+  const auto synth = RunHandtrack("synth --motion fingerwave --frames 10 --seed 1 --out " + source.string());
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  const int display = FreeDisplayNumber();
+  const std::string socket = "/tmp/.X11-unix/X" + std::to_string(display);
+  Background x(std::string(xvfb) + " :" + std::to_string(display) + " -nolisten tcp -screen 0 1280x800x24", dir / "xvfb.log");
+  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 10 --first-host 150",
+                   dir / "serve.log");
+  ASSERT_TRUE(x.WaitFor(socket, 20.0)) << testing::Slurp(dir / "xvfb.log");
+  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+  const std::string track = "track --live --rig " + rig.string() + " --method sog --backend cpu --frames 3 --init-pose " +
+                            (source / "annotations" / "pose.csv").string() + " --out " + (dir / "live.csv").string() +
+                            " --stats " + (dir / "live.json").string();
+
+  const auto shown = RunHandtrack(track, "DISPLAY=:" + std::to_string(display));
+  ASSERT_EQ(shown.status, 0) << shown.err;
+  EXPECT_NE(shown.err.find("overlay window open"), std::string::npos) << shown.err;
+  nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
+  EXPECT_TRUE(stats["window"].get<bool>());
+  EXPECT_EQ(stats["frames"].get<int>(), 3);
+
+  const auto unreachable = RunHandtrack(track, "DISPLAY=:" + std::to_string(display + 1));
+  ASSERT_EQ(unreachable.status, 0) << unreachable.err;
+  EXPECT_NE(unreachable.err.find("headless: the X display ':" + std::to_string(display + 1) +
+                                 "' does not accept a connection"),
+            std::string::npos)
+      << unreachable.err;
+  stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
+  EXPECT_FALSE(stats["window"].get<bool>());
+  EXPECT_EQ(ReadPosesCsv((dir / "live.csv").string()).size(), 3u);
+  EXPECT_EQ(server.Stop(), 0);
 }
 
 // 1 % of the packets lost: frames fail and are counted, tracking goes on, nothing crashes.
