@@ -13,6 +13,7 @@ struct SynthOptions {
   double fps = 25.0;
   int cameras = 0;  // 0: every RGB camera of the rig
   double hand_scale = 1.0;
+  int64_t hand_shape = -1;    // >= 0: vary finger lengths and palm width by this seed (synth/hand_shape.h)
   double rgb_noise = -1.0;    // < 0: the renderer's default
   double depth_noise = -1.0;  // < 0: the renderer's default
   bool no_noise = false;

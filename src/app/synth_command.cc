@@ -1,5 +1,6 @@
 // handtrack synth: renders a synthetic multi-view RGB-D sequence into the dataset layout of
 // DESIGN.md, from a procedural Dexter 1 motion family or a replay of a real Dexter 1 trajectory.
+#include <algorithm>
 #include <chrono>
 #include <filesystem>
 #include <iomanip>
@@ -16,6 +17,7 @@
 #include "render/renderer.h"
 #include "rig/rig.h"
 #include "synth/motions.h"
+#include "synth/hand_shape.h"
 #include "synth/replay.h"
 
 namespace handtrack::app {
@@ -77,7 +79,9 @@ std::vector<SiteFrame> SitesOf(const HandModel& model, const std::vector<Pose>& 
   return out;
 }
 
-Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string& file) {
+// A Dexter 1 replay: the model is fitted to the trajectory first; --hand-scale and --hand-shape
+// (`shape`) then change that person's hand, so the rendered hand is the replay's person resized.
+Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string& file, const HandProportions& shape) {
   std::vector<SiteFrame> annotations = ReadPos3D(file);
   if (o.frames > 0 && o.frames < static_cast<int>(annotations.size())) annotations.resize(o.frames);
   const auto t0 = std::chrono::steady_clock::now();
@@ -91,7 +95,13 @@ Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string&
   for (int p = 0; p < kNumSites; ++p) std::cout << " " << kSiteNames[p] << " " << fit.per_point_residual_mm[p];
   std::cout << "\n  proportions: global scale " << std::setprecision(3) << fit.proportions.global_scale
             << ", palm width " << fit.proportions.palm_width_scale << "\n";
-  return {fit.model, fit.poses, fit.sites};
+  if (shape.global_scale == 1.0 && shape.palm_width_scale == 1.0 &&
+      std::all_of(shape.finger_scale.begin(), shape.finger_scale.end(), [](double f) { return f == 1.0; })) {
+    return {fit.model, fit.poses, fit.sites};
+  }
+  const HandModel resized = ApplyProportions(fit.model, shape);
+  std::vector<SiteFrame> sites = SitesOf(resized, fit.poses);
+  return {resized, fit.poses, sites};
 }
 
 Sequence Procedural(const SynthOptions& o, const HandModel& model) {
@@ -125,14 +135,15 @@ int RunSynth(const SynthOptions& o) {
   const Rig rig = CameraSubset(o.rig.empty() ? DefaultRig() : LoadRig(o.rig), o.cameras);
   HandProportions scale;
   scale.global_scale = o.hand_scale;
-  const HandModel base = ApplyProportions(o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model), scale);
+  if (o.hand_shape >= 0) scale = RandomHandShape(static_cast<uint64_t>(o.hand_shape), o.hand_scale);
+  const HandModel person = o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model);
   const bool replay = o.motion.rfind(kDexterPrefix, 0) == 0;
   if (!replay) ParseMotion(o.motion);  // an unknown motion is an error before anything is written
   const RenderOptions render_options = SensorOptions(o);
 
   // Everything is validated (rig, model, motion, trajectory, render options) before --out is touched.
-  const Sequence seq = replay ? Replay(o, base, o.motion.substr(std::string(kDexterPrefix).size()))
-                              : Procedural(o, base);
+  const Sequence seq = replay ? Replay(o, person, o.motion.substr(std::string(kDexterPrefix).size()), scale)
+                              : Procedural(o, ApplyProportions(person, scale));
   const Renderer renderer(seq.model, rig, render_options, o.seed);
   DatasetWriter writer;
   writer.Open(o.out, rig, &seq.model, o.force);
@@ -164,7 +175,8 @@ void AddSynthCommand(CLI::App& app, Run* run) {
                "the dataset layout, with ground truth");
   cmd->add_option("--motion", o->motion,
                   "abdadd | fingercount | fingerwave | flexex1 | pinch | random | tigergrasp "
-                  "(procedural Dexter 1 families), or dexter1:FILE to replay a real Dexter 1 "
+                  "(procedural Dexter 1 families), calibration (four static poses for fit-model: open, "
+                  "spread, fist, pinch), or dexter1:FILE to replay a real Dexter 1 "
                   "Pos3D.txt trajectory (the model is fitted to it by inverse kinematics)")
       ->required();
   cmd->add_option("--out", o->out, "Output dataset directory (refused if not empty, unless --force)")->required();
@@ -172,7 +184,11 @@ void AddSynthCommand(CLI::App& app, Run* run) {
   cmd->add_option("--seed", o->seed, "Seed of the motion and of the sensor noise")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Frame rate (Dexter 1: 25)")->capture_default_str();
   cmd->add_option("--cameras", o->cameras, "Use the first K RGB cameras of the rig (default: all)");
-  cmd->add_option("--hand-scale", o->hand_scale, "Scale the rendered hand by F")->capture_default_str();
+  cmd->add_option("--hand-scale", o->hand_scale, "Scale the rendered hand by F (every length)")->capture_default_str();
+  cmd->add_option("--hand-shape", o->hand_shape,
+                  "Vary each finger's length and the palm's width by up to 8 % (uniform, deterministic per "
+                  "SEED, on top of --hand-scale); hand_model.yaml is the rendered hand")
+      ->check(CLI::NonNegativeNumber);
   cmd->add_option("--rgb-noise", o->rgb_noise, "RGB noise sigma in 8-bit levels (default 2)");
   cmd->add_option("--depth-noise", o->depth_noise,
                   "Depth noise sigma in mm for a frontal surface at 400 mm (default 1.5; grows "

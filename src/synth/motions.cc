@@ -7,7 +7,8 @@
 //   3. a global path: a smooth Lissajous-like wander of the palm centre inside the workspace box
 //      and wrist rotations of about +-20 degrees around "palm toward the depth camera, fingers up",
 //      with per-seed phases.
-// Every pose is clamped into the model's joint limits at the end.
+// Every pose is clamped into the model's joint limits at the end. The calibration sequence (for
+// fit-model) replaces layers 1 and 3: four held poses at one place.
 
 #include "synth/motions.h"
 
@@ -34,7 +35,7 @@ struct NamedMotion {
   const char* name;
   MotionKind kind;
 };
-constexpr std::array<NamedMotion, 7> kMotions = {{
+constexpr std::array<NamedMotion, 8> kMotions = {{
     {"abdadd", MotionKind::kAbdAdd},
     {"fingercount", MotionKind::kFingerCount},
     {"fingerwave", MotionKind::kFingerWave},
@@ -42,6 +43,7 @@ constexpr std::array<NamedMotion, 7> kMotions = {{
     {"pinch", MotionKind::kPinch},
     {"random", MotionKind::kRandom},
     {"tigergrasp", MotionKind::kTigerGrasp},
+    {"calibration", MotionKind::kCalibration},
 }};
 
 // The long fingers in order index..little; their first parameter.
@@ -310,6 +312,29 @@ class GlobalPath {
   std::array<double, 6> phases_{};
 };
 
+// Calibration: the four held poses, each reached by a smoothstep over the first
+// kCalibrationTransition of its quarter of the frames and then held still.
+constexpr double kCalibrationTransition = 0.3;
+
+std::array<Pose, 4> CalibrationPoses(const HandModel& model, const PinchPoses& pinch) {
+  Pose open = Pose::Zero();
+  for (Finger f : kLongFingers) FlexLongFinger(&open, f, 0.05, 80 * kDeg, 90 * kDeg);
+  FlexThumb(&open, 0.1);
+  Pose fist = Pose::Zero();
+  for (Finger f : kLongFingers) FlexLongFinger(&fist, f, 1.0, 80 * kDeg, 95 * kDeg);
+  FlexThumb(&fist, 1.0);
+  return {ClampToLimits(model, open), ClampToLimits(model, AbdAdd(0.25)), ClampToLimits(model, fist),
+          pinch.pinch(0)};
+}
+
+Pose Calibration(const std::array<Pose, 4>& held, int frame, int frames) {
+  const double quarter = std::max(1.0, frames / 4.0);
+  const int k = std::min(3, static_cast<int>(frame / quarter));
+  const double x = (frame - k * quarter) / quarter;
+  if (k == 0) return held[0];
+  return held[k - 1] + SmoothStep(x / kCalibrationTransition) * (held[k] - held[k - 1]);
+}
+
 void Validate(const MotionOptions& o) {
   auto fail = [](const std::string& what) { throw Error("motion options: " + what); };
   if (o.frames <= 0) fail("frames must be positive");
@@ -357,7 +382,9 @@ std::vector<Pose> GenerateMotion(MotionKind kind, const HandModel& model,
   const GlobalPath path(options, rng);
   const RandomArticulation random(model, rng);
   std::optional<PinchPoses> pinch;   // solved only when needed: a few ms of IK
-  if (kind == MotionKind::kPinch) pinch.emplace(model);
+  if (kind == MotionKind::kPinch || kind == MotionKind::kCalibration) pinch.emplace(model);
+  std::optional<std::array<Pose, 4>> calibration;
+  if (kind == MotionKind::kCalibration) calibration = CalibrationPoses(model, *pinch);
   const std::vector<double> clock = SlowClock(options);
   // A random start offset of the global path, so different seeds also start differently.
   const double global_offset = Uniform(rng);
@@ -376,11 +403,14 @@ std::vector<Pose> GenerateMotion(MotionKind kind, const HandModel& model,
       case MotionKind::kPinch: pose = Pinch(*pinch, cycles); break;
       case MotionKind::kRandom: pose = random(cycles); break;
       case MotionKind::kTigerGrasp: pose = TigerGrasp(cycles); break;
+      case MotionKind::kCalibration: pose = Calibration(*calibration, i, options.frames); break;
     }
     const double global_cycles = clock[i] / options.global_cycle_s + global_offset;
-    pose.segment<3>(kRx) = path.Rotation(global_cycles);
+    // The calibration hand holds still at the path's centre: its own seed-free global pose.
+    const bool still = kind == MotionKind::kCalibration;
+    pose.segment<3>(kRx) = still ? Eigen::Vector3d(kPi, 0, 0) : path.Rotation(global_cycles);
     pose = ClampToLimits(model, pose);
-    PlacePalmCentre(&kin, path.PalmCentre(global_cycles), &pose);
+    PlacePalmCentre(&kin, still ? Eigen::Vector3d(0, 30, 375) : path.PalmCentre(global_cycles), &pose);
     poses.push_back(pose);
   }
   return poses;

@@ -18,9 +18,15 @@ namespace handtrack {
 //   kPinch        the thumb tip meeting each fingertip in turn
 //   kRandom       smooth random motion over the joint ranges
 //   kTigerGrasp   the "tiger claw": MCP joints extended, PIP/DIP flexing, opening and closing
-enum class MotionKind { kAbdAdd, kFingerCount, kFingerWave, kFlexEx1, kPinch, kRandom, kTigerGrasp };
+// and one more for fitting a person's hand model (`handtrack fit-model`, the paper's Section 4.1
+// customises the model from a few static poses):
+//   kCalibration  four static poses, each held still for a quarter of the frames after a smooth
+//                 transition: open hand, fingers spread, a fist, a thumb-index pinch; the palm
+//                 toward the depth camera at the workspace centre, so that every joint shows
+enum class MotionKind { kAbdAdd, kFingerCount, kFingerWave, kFlexEx1, kPinch, kRandom, kTigerGrasp, kCalibration };
 
-// "abdadd" | "fingercount" | "fingerwave" | "flexex1" | "pinch" | "random" | "tigergrasp".
+// "abdadd" | "fingercount" | "fingerwave" | "flexex1" | "pinch" | "random" | "tigergrasp" |
+// "calibration".
 // Throws handtrack::Error "--motion: unknown motion 'x' (expected ...)" on anything else.
 MotionKind ParseMotion(const std::string& name);
 // The name ParseMotion accepts for `kind`.

@@ -4,7 +4,7 @@ handtrack_add_test(NAME app_test SOURCES
   eval_cli_test.cc
   synth_cli_test.cc
   track_cli_test.cc
-  LIBS handtrack_eval handtrack_io handtrack_model nlohmann_json::nlohmann_json opencv_imgcodecs opencv_core)
+  LIBS handtrack_eval handtrack_io handtrack_model handtrack_synth nlohmann_json::nlohmann_json opencv_imgcodecs opencv_core)
 target_compile_definitions(app_test PRIVATE HANDTRACK_BINARY="$<TARGET_FILE:handtrack>")
 add_dependencies(app_test handtrack)
 handtrack_add_test(NAME detect_cli_test SOURCES detect_cli_test.cc LIBS handtrack_fingertips opencv_imgcodecs)

@@ -8,7 +8,9 @@
 #include "app/cli_util.h"
 #include "io/dataset.h"
 #include "io/pos3d.h"
+#include "model/kinematics.h"
 #include "model/model_io.h"
+#include "synth/hand_shape.h"
 #include "test_data.h"
 
 namespace handtrack {
@@ -60,6 +62,49 @@ TEST(SynthCli, HandScaleIsInTheWrittenModel) {
   const HandModel base = DefaultHandModel();
   const int b = base.FindBone("middle_proximal");
   EXPECT_NEAR(rendered.bones[b].length / base.bones[b].length, 1.1, 1e-6);
+}
+
+// --hand-shape varies each finger and the palm width on top of --hand-scale; the dataset's
+// hand_model.yaml is the hand that was rendered, and its ground truth is that hand's.
+TEST(SynthCli, HandShapeIsInTheWrittenModelAndItsGroundTruth) {
+  const fs::path out = TempDir("synth_shape") / "seq";
+  ASSERT_EQ(RunHandtrack("synth --motion calibration --frames 8 --cameras 1 --hand-scale 0.92 --hand-shape 3 --out " +
+                         out.string()).status, 0);
+  const HandModel rendered = LoadHandModel((out / "hand_model.yaml").string());
+  const HandModel base = DefaultHandModel();
+  const HandProportions shape = RandomHandShape(3, 0.92);
+  for (int f = 0; f < kNumFingers; ++f) {
+    const int tip = base.tip_bone[f];
+    EXPECT_NEAR(rendered.bones[tip].length / base.bones[tip].length, 0.92 * shape.finger_scale[f], 1e-6) << f;
+  }
+  EXPECT_NEAR(rendered.palm_half_extents.x() / base.palm_half_extents.x(), 0.92 * shape.palm_width_scale, 1e-6);
+  DatasetReader reader;
+  reader.Open(out.string());
+  const auto poses = reader.ReadPoseAnnotations();
+  const auto sites = reader.ReadPos3DAnnotations();
+  ASSERT_EQ(poses.size(), 8u);
+  HandKinematics hand(rendered);
+  hand.Update(poses[7].pose);
+  for (int s = 0; s < kNumSites; ++s) EXPECT_LE((hand.Sites()[s] - sites[7].position[s]).norm(), 1e-3) << s;
+  const auto bad = RunHandtrack("synth --motion abdadd --frames 1 --hand-shape -2 --out " + (out.parent_path() / "b").string());
+  EXPECT_NE(bad.status, 0);
+}
+
+// A Dexter 1 replay with --hand-scale renders the replay's person resized (not refitted back to
+// the trajectory): the rendered fingers are the fitted ones times the scale.
+TEST(SynthCli, HandScaleResizesAReplaysPerson) {
+  HANDTRACK_SKIP_WITHOUT_DATA(data);
+  const std::string gt = data + "/dexter1/fingerwave.Pos3D.txt";
+  const fs::path dir = TempDir("synth_replay_scale");
+  ASSERT_EQ(RunHandtrack("synth --motion dexter1:" + gt + " --frames 20 --cameras 1 --out " + (dir / "a").string()).status, 0);
+  ASSERT_EQ(RunHandtrack("synth --motion dexter1:" + gt + " --frames 20 --cameras 1 --hand-scale 0.85 --out " +
+                         (dir / "b").string()).status, 0);
+  const HandModel person = LoadHandModel((dir / "a" / "hand_model.yaml").string());
+  const HandModel resized = LoadHandModel((dir / "b" / "hand_model.yaml").string());
+  for (int f = 0; f < kNumFingers; ++f) {
+    const int tip = person.tip_bone[f];
+    EXPECT_NEAR(resized.bones[tip].length / person.bones[tip].length, 0.85, 1e-6) << f;
+  }
 }
 
 TEST(SynthCli, RefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFiles) {

@@ -202,3 +202,49 @@ TEST(Motions, FingerCountStepsThroughZeroToFive) {
 
 }  // namespace
 }  // namespace handtrack
+
+namespace handtrack {
+namespace {
+
+// The calibration sequence for fit-model: four distinct poses, each held exactly still after its
+// transition, the hand at one place with every fingertip in the depth camera's image.
+TEST(Motions, CalibrationHoldsFourDistinctStillPosesInView) {
+  EXPECT_EQ(ParseMotion("calibration"), MotionKind::kCalibration);
+  const HandModel model = DefaultHandModel();
+  constexpr int kFrames = 80;
+  const std::vector<Pose> poses = GenerateMotion(MotionKind::kCalibration, model, Options(kFrames));
+  ASSERT_EQ(poses.size(), static_cast<size_t>(kFrames));
+  const Rig rig = DefaultRig();
+  const Camera& depth = rig.cameras[rig.DepthCameraIndex()];
+  HandKinematics hand(model);
+  std::vector<Pose> held;
+  for (int k = 0; k < 4; ++k) {
+    const int first_still = k * kFrames / 4 + (k == 0 ? 0 : 7);  // after the 30 % transition
+    const int last = (k + 1) * kFrames / 4 - 1;
+    for (int i = first_still; i <= last; ++i) {
+      EXPECT_LE((poses[i] - poses[first_still]).cwiseAbs().maxCoeff(), 1e-12) << "quarter " << k << " frame " << i;
+    }
+    held.push_back(poses[last]);
+    EXPECT_TRUE(WithinLimits(model, poses[last])) << "quarter " << k;
+    hand.Update(poses[last]);
+    const auto sites = hand.Sites();
+    EXPECT_NEAR((sites[kPalmCentre] - Eigen::Vector3d(0, 30, 375)).norm(), 0.0, 1e-9) << "quarter " << k;
+    for (int s = 0; s < kNumSites; ++s) {
+      Eigen::Vector2d p;
+      ASSERT_TRUE(depth.Project(sites[s], &p));
+      EXPECT_TRUE(p.x() >= 0 && p.x() < depth.width && p.y() >= 0 && p.y() < depth.height) << "site " << s;
+    }
+  }
+  // Open, spread, fist and pinch differ from one another by more than 10 degrees somewhere.
+  for (int a = 0; a < 4; ++a) {
+    for (int b = a + 1; b < 4; ++b) {
+      EXPECT_GT((held[a] - held[b]).tail<kNumParams - kNumGlobalParams>().cwiseAbs().maxCoeff(), 10 * M_PI / 180) << a << " vs " << b;
+    }
+  }
+  // The pinch brings the thumb tip to the index tip.
+  hand.Update(held[3]);
+  EXPECT_LT((hand.Sites()[kThumbTip] - hand.Sites()[kIndexTip]).norm(), 10.0);
+}
+
+}  // namespace
+}  // namespace handtrack
