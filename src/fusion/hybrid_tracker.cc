@@ -1,6 +1,7 @@
 #include "fusion/hybrid_tracker.h"
 
 #include <chrono>
+#include <cmath>
 #include <future>
 
 #include "discriminative/palm_frame.h"
@@ -33,6 +34,18 @@ const char* WinnerName(Winner winner) {
   return "?";
 }
 
+Eigen::Vector3d NearestEquivalentRotation(const Eigen::Vector3d& xyz, const Eigen::Vector3d& reference) {
+  constexpr double kPi = 3.14159265358979323846;
+  const auto nearest = [&](const Eigen::Vector3d& angles) {
+    Eigen::Vector3d a = angles;
+    for (int k = 0; k < 3; ++k) a[k] += 2 * kPi * std::round((reference[k] - a[k]) / (2 * kPi));
+    return a;
+  };
+  const Eigen::Vector3d first = nearest(xyz);
+  const Eigen::Vector3d second = nearest(Eigen::Vector3d(xyz.x() + kPi, kPi - xyz.y(), xyz.z() + kPi));
+  return (second - reference).squaredNorm() < (first - reference).squaredNorm() ? second : first;
+}
+
 std::optional<Pose> CompleteDiscriminativePose(const DiscriminativeResult& discriminative,
                                                const HandModel& model, const Pose& extrapolated) {
   if (!discriminative.palm) return std::nullopt;
@@ -40,14 +53,15 @@ std::optional<Pose> CompleteDiscriminativePose(const DiscriminativeResult& discr
   Pose pose = extrapolated;
   if (!retrieval.valid) {
     pose.head<kNumGlobalParams>() = GlobalPoseFromPalmFrame(model, *discriminative.palm).head<kNumGlobalParams>();
-    return pose;
+  } else {
+    pose.head<kNumGlobalParams>() = retrieval.pose.head<kNumGlobalParams>();
+    for (int f = 0; f < kNumFingers; ++f) {
+      if (!retrieval.fixed[f]) continue;
+      const int first = FingerParam(static_cast<Finger>(f));
+      pose.segment<kParamsPerFinger>(first) = retrieval.pose.segment<kParamsPerFinger>(first);
+    }
   }
-  pose.head<kNumGlobalParams>() = retrieval.pose.head<kNumGlobalParams>();
-  for (int f = 0; f < kNumFingers; ++f) {
-    if (!retrieval.fixed[f]) continue;
-    const int first = FingerParam(static_cast<Finger>(f));
-    pose.segment<kParamsPerFinger>(first) = retrieval.pose.segment<kParamsPerFinger>(first);
-  }
+  pose.segment<3>(kRx) = NearestEquivalentRotation(pose.segment<3>(kRx), extrapolated.segment<3>(kRx));
   return pose;
 }
 
@@ -78,8 +92,11 @@ bool HybridTracker::EstimateFromDepth(const FrameSet& frame, HybridFrameResult* 
 
 std::optional<Pose> HybridTracker::DepthStart(const HybridFrameResult& r, const Pose& extrapolated) const {
   if (discriminative_) return CompleteDiscriminativePose(r.discriminative, discriminative_->model(), extrapolated);
-  if (r.global_image.found) return r.global_image.pose;
-  return std::nullopt;
+  // The whole-hand pose needs no completion; only its rotation is written near Θ0's.
+  if (!r.global_image.found) return std::nullopt;
+  Pose pose = r.global_image.pose;
+  pose.segment<3>(kRx) = NearestEquivalentRotation(pose.segment<3>(kRx), extrapolated.segment<3>(kRx));
+  return pose;
 }
 
 void HybridTracker::Reset(const Pose& initial) {
@@ -108,7 +125,6 @@ void HybridTracker::Push(const Pose& pose) {
 HybridFrameResult HybridTracker::Track(const FrameSet& frame) {
   const auto t0 = std::chrono::steady_clock::now();
   HybridFrameResult out;
-  Pose start = Extrapolated();
 
   // The depth estimator needs only depth: it runs beside the first generative run.
   const bool concurrent = options_.concurrent && sog_->backend() == Backend::kCpu;
@@ -121,19 +137,13 @@ HybridFrameResult HybridTracker::Track(const FrameSet& frame) {
   const bool have_images = sog_->ImageGaussianCount() > 0;
   // As SogSequenceTracker: the extrapolation only where it explains the images better than the
   // last pose (a lost hand must not keep its velocity).
-  if (have_images && history_.size() >= 2 &&
-      sog_->Evaluate(ClampToLimits(sog_->model(), history_.back())).value >
-          sog_->Evaluate(ClampToLimits(sog_->model(), start)).value) {
-    start = history_.back();
-  }
+  t = std::chrono::steady_clock::now();
+  const OptimiseStart start = sog_->ChooseStart(Extrapolated(), history_.back());
   // After a lost hand the extrapolated pose is stale: only the discriminative start counts.
   const bool reacquiring = lost_ && options_.reacquire_from_discriminative;
   std::optional<OptimiseResult> from_sog;
-  if (have_images && !reacquiring) {
-    t = std::chrono::steady_clock::now();
-    from_sog = sog_->Optimise(start);
-    out.times.sog_ms = MsSince(t);
-  }
+  if (have_images && !reacquiring) from_sog = sog_->Optimise(start);
+  out.times.sog_ms = MsSince(t);
   const bool hand = concurrent ? pending.get() : EstimateFromDepth(frame, &out);
 
   if (!hand) {  // no hand in depth: keep the last pose, say so
@@ -150,7 +160,7 @@ HybridFrameResult HybridTracker::Track(const FrameSet& frame) {
     return out;
   }
   std::optional<OptimiseResult> from_discriminative;
-  const std::optional<Pose> discriminative_start = DepthStart(out, start);
+  const std::optional<Pose> discriminative_start = DepthStart(out, start.pose);
   if (discriminative_start) {
     t = std::chrono::steady_clock::now();
     from_discriminative = sog_->Optimise(*discriminative_start);
@@ -158,6 +168,15 @@ HybridFrameResult HybridTracker::Track(const FrameSet& frame) {
   }
   out.energy_sog = from_sog ? from_sog->energy : 0.0;
   out.energy_discriminative = from_discriminative ? from_discriminative->energy : 0.0;
+  if (from_sog) {
+    out.pose_sog = from_sog->pose;
+    out.iterations_sog = from_sog->iterations;
+  }
+  if (from_discriminative) {
+    out.pose_discriminative = from_discriminative->pose;
+    out.iterations_discriminative = from_discriminative->iterations;
+  }
+  out.discriminative_start = discriminative_start;
   // Eq. 8: the estimate with the higher ε.
   const bool discriminative_wins =
       from_discriminative && (!from_sog || from_discriminative->energy > from_sog->energy);

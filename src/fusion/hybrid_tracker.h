@@ -49,6 +49,11 @@ struct HybridFrameResult {
   Winner winner = Winner::kSog;
   double energy_sog = 0;         // ε(Θ_G)
   double energy_discriminative = 0;  // ε(Θ_D); 0 when there was no Θ~_D
+  Pose pose_sog = Pose::Zero();             // Θ_G; zero when it was not run
+  Pose pose_discriminative = Pose::Zero();  // Θ_D; zero when there was no Θ~_D
+  std::optional<Pose> discriminative_start; // Θ~_D completed by Eq. 6 (the second run's start)
+  int iterations_sog = 0;             // energy evaluations of the run from the extrapolated pose
+  int iterations_discriminative = 0;  // ... of the run from Θ~_D
   DiscriminativeResult discriminative;  // the part-based estimator's result (hybrid)
   GlobalRetrievalResult global_image;   // the global pose-image retrieval's (sog+gpimage)
   HybridTimes times;
@@ -98,10 +103,21 @@ class HybridTracker {
   bool lost_ = false;          // the last frame had no hand (or there was no start pose yet)
 };
 
+// The angles (x, y, z) of the rotation R = Rz(z) Ry(y) Rx(x) that `xyz` gives which lie nearest
+// to `reference` (Euclidean in radians). The same rotation has many angle triples: each angle
+// may change by 2π, and (x, y, z) -> (x + π, π − y, z + π) gives the other branch. The depth
+// estimators return their rotation in one fixed range (EulerZYX: angles in [−π, π], y within
+// ±π/2), but a hand whose palm faces the depth camera has x near ±π (PalmTowardDepthCamera),
+// right at that range's boundary, and the tracked angles go on past it. A depth pose taken as it
+// is makes the pose history jump by 2π, and the next frame's extrapolation Θ0 (Section 6) then
+// turns the hand by half a turn (measured: 28 such jumps in the seven Dexter 1 replays).
+Eigen::Vector3d NearestEquivalentRotation(const Eigen::Vector3d& xyz, const Eigen::Vector3d& reference);
+
 // Θ~_D completed by Eq. 6: the global parameters from Θ~_D, each finger from Θ~_D where it is
 // fixed, from `extrapolated` elsewhere. When the retrieval labelled no fingertip but depth gave a
 // palm frame, the global part comes from the palm frame alone (GlobalPoseFromPalmFrame) and every
-// finger from `extrapolated`. nullopt without a palm frame.
+// finger from `extrapolated`. The global rotation is written with the angles nearest to
+// `extrapolated`'s (NearestEquivalentRotation). nullopt without a palm frame.
 std::optional<Pose> CompleteDiscriminativePose(const DiscriminativeResult& discriminative,
                                                const HandModel& model, const Pose& extrapolated);
 

@@ -154,17 +154,39 @@ Pose SogTracker::AscentStep(const Pose& pose, const Pose& gradient, double multi
   return ClampToLimits(model_, next);
 }
 
+OptimiseResult SogTracker::Optimise(const Pose& start) {
+  RequireFinite(start, "SoG tracker start pose");
+  const auto t0 = std::chrono::steady_clock::now();
+  OptimiseStart s;
+  s.pose = ClampToLimits(model_, start);
+  s.energy = Evaluate(s.pose);
+  times_.optimise_ms += MsSince(t0);
+  return Optimise(s);
+}
+
+OptimiseStart SogTracker::ChooseStart(const Pose& extrapolated, const Pose& last) {
+  RequireFinite(extrapolated, "SoG tracker start pose");
+  RequireFinite(last, "SoG tracker last pose");
+  const auto t0 = std::chrono::steady_clock::now();
+  OptimiseStart s{extrapolated, Evaluate(ClampToLimits(model_, extrapolated))};
+  if (last != extrapolated && ImageGaussianCount() > 0) {
+    SogEnergy at_last = Evaluate(ClampToLimits(model_, last));
+    if (at_last.value > s.energy.value) s = OptimiseStart{last, std::move(at_last)};
+  }
+  times_.optimise_ms += MsSince(t0);
+  return s;
+}
+
 // Gradient ascent with an adaptive step: an improving step is accepted and the step grows
 // (OptimiserOptions::grow); a step that does not improve ε is rejected and the step shrinks
 // (shrink). Stops after max_iterations evaluations, when the step multiplier falls below
 // min_step_multiplier, or when an accepted step gains less than relative_tolerance · |ε|.
-OptimiseResult SogTracker::Optimise(const Pose& start) {
-  RequireFinite(start, "SoG tracker start pose");
+OptimiseResult SogTracker::Optimise(const OptimiseStart& start) {
   const auto t0 = std::chrono::steady_clock::now();
   const OptimiserOptions& o = config_.optimiser;
   OptimiseResult r;
-  r.pose = ClampToLimits(model_, start);
-  SogEnergy best = Evaluate(r.pose);
+  r.pose = ClampToLimits(model_, start.pose);
+  SogEnergy best = start.energy;
   r.iterations = 1;
   double multiplier = 1.0;
   while (r.iterations < o.max_iterations) {
@@ -210,16 +232,8 @@ Pose SogSequenceTracker::StartPose() const {
 
 SequenceFrameResult SogSequenceTracker::Track(const FrameSet& frame) {
   tracker_->SetImages(frame);
-  Pose start = StartPose();
-  // The extrapolation is a prediction, not a measurement: once the hand is lost it would carry
-  // the last velocity on for ever. Start from the last pose instead when that explains the new
-  // images better.
-  if (history_.size() >= 2 && tracker_->ImageGaussianCount() > 0 &&
-      tracker_->Evaluate(ClampToLimits(tracker_->model(), history_.back())).value >
-          tracker_->Evaluate(ClampToLimits(tracker_->model(), start)).value) {
-    start = history_.back();
-  }
-  last_start_ = start;
+  const OptimiseStart start = tracker_->ChooseStart(StartPose(), history_.back());
+  last_start_ = start.pose;
   SequenceFrameResult out;
   if (tracker_->ImageGaussianCount() == 0) {
     out.pose = history_.back();  // nothing to fit to: keep the last pose

@@ -43,6 +43,12 @@ struct OptimiseResult {
   bool converged = false;    // stopped by a convergence test rather than the iteration budget
 };
 
+// A frame's start pose, with ε already evaluated there so that Optimise does not evaluate it again.
+struct OptimiseStart {
+  Pose pose = Pose::Zero();  // the chosen pose as given (Optimise clamps it into the joint limits)
+  SogEnergy energy;          // ε and dε/dΘ at ClampToLimits(pose) on the current images
+};
+
 // Milliseconds of the last SetImages / Optimise call per stage.
 struct SogStageTimes {
   double hsv_ms = 0, image_sog_ms = 0, optimise_ms = 0;
@@ -73,6 +79,15 @@ class SogTracker {
   // Gradient ascent on ε from `start` (clamped into the joint limits first). Throws
   // handtrack::Error when `start` has a NaN or infinite parameter.
   OptimiseResult Optimise(const Pose& start);
+  // The same from a start whose ε ChooseStart has evaluated already.
+  OptimiseResult Optimise(const OptimiseStart& start);
+
+  // The start of a frame's optimisation from the last result Θ(t−1) and its extrapolation Θ0:
+  // Θ0, unless ε (both clamped into the joint limits) is higher at Θ(t−1) on the current images
+  // (SetImages first). The extrapolation is a prediction, not a measurement: once the hand is
+  // lost or stops it would carry the last velocity on. Throws handtrack::Error on a non-finite
+  // pose.
+  OptimiseStart ChooseStart(const Pose& extrapolated, const Pose& last);
 
   const SogStageTimes& times() const { return times_; }
   Backend backend() const { return backend_; }

@@ -4,6 +4,10 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
+#include <random>
+
 #include "discriminative/palm_frame.h"
 #include "generative/tracker_config.h"
 #include "handtrack/error.h"
@@ -37,7 +41,11 @@ TEST(CompleteDiscriminativePose, FixedFingersFromRetrievalOthersExtrapolated) {
   d.retrieval.pose = Numbered(1000);
   d.retrieval.fixed = {true, false, true, false, false};
   const Pose p = *CompleteDiscriminativePose(d, model, extrapolated);
-  for (int k = 0; k < kNumGlobalParams; ++k) EXPECT_EQ(p[k], 1000 + k) << kParamNames[k];
+  for (int k = kTx; k <= kTz; ++k) EXPECT_EQ(p[k], 1000 + k) << kParamNames[k];
+  // The rotation of Θ~_D, written with the angles nearest to the extrapolated pose's.
+  EXPECT_TRUE(RotationZYX(p.segment<3>(kRx)).isApprox(RotationZYX(d.retrieval.pose.segment<3>(kRx)), 1e-9));
+  EXPECT_EQ(p.segment<3>(kRx), NearestEquivalentRotation(d.retrieval.pose.segment<3>(kRx),
+                                                         extrapolated.segment<3>(kRx)));
   for (int f = 0; f < kNumFingers; ++f) {
     const int first = FingerParam(static_cast<Finger>(f));
     for (int k = first; k < first + kParamsPerFinger; ++k) {
@@ -49,9 +57,38 @@ TEST(CompleteDiscriminativePose, FixedFingersFromRetrievalOthersExtrapolated) {
   d.retrieval.valid = false;
   const Pose q = *CompleteDiscriminativePose(d, model, extrapolated);
   const Pose palm_global = GlobalPoseFromPalmFrame(model, *d.palm);
-  EXPECT_TRUE(q.head<kNumGlobalParams>().isApprox(palm_global.head<kNumGlobalParams>()));
+  EXPECT_TRUE(q.head<3>().isApprox(palm_global.head<3>()));
+  EXPECT_TRUE(RotationZYX(q.segment<3>(kRx)).isApprox(RotationZYX(palm_global.segment<3>(kRx)), 1e-9));
   EXPECT_TRUE(q.tail<kNumParams - kNumGlobalParams>().isApprox(
       extrapolated.tail<kNumParams - kNumGlobalParams>()));
+}
+
+// The same rotation, by the angles nearest the reference: checked against every 2π shift of
+// both angle branches within two turns, and on the case that made the pose history jump (a hand
+// turned near x = π, which the depth estimators write as x = −π).
+TEST(NearestEquivalentRotation, SameRotationNearestAngles) {
+  constexpr double kPi = 3.14159265358979323846;
+  std::mt19937 rng(5);
+  std::uniform_real_distribution<double> u(-7, 7);
+  for (int trial = 0; trial < 200; ++trial) {
+    const Eigen::Vector3d xyz(u(rng), u(rng), u(rng)), reference(u(rng), u(rng), u(rng));
+    const Eigen::Vector3d r = NearestEquivalentRotation(xyz, reference);
+    ASSERT_TRUE(RotationZYX(r).isApprox(RotationZYX(xyz), 1e-9)) << trial;
+    double best = HUGE_VAL;
+    for (const Eigen::Vector3d& branch : {xyz, Eigen::Vector3d(xyz.x() + kPi, kPi - xyz.y(), xyz.z() + kPi)}) {
+      for (int i = -3; i <= 3; ++i)
+        for (int j = -3; j <= 3; ++j)
+          for (int k = -3; k <= 3; ++k) {
+            best = std::min(best, (branch + 2 * kPi * Eigen::Vector3d(i, j, k) - reference).norm());
+          }
+    }
+    EXPECT_NEAR((r - reference).norm(), best, 1e-9) << trial;
+  }
+  const Eigen::Vector3d near_pi = NearestEquivalentRotation(Eigen::Vector3d(-3.10, -0.2, 3.12),
+                                                            Eigen::Vector3d(3.15, -0.25, -3.13));
+  EXPECT_NEAR(near_pi.x(), 2 * kPi - 3.10, 1e-12);
+  EXPECT_NEAR(near_pi.y(), -0.2, 1e-12);
+  EXPECT_NEAR(near_pi.z(), 3.12 - 2 * kPi, 1e-12);
 }
 
 TEST(HybridTracker, RigWithoutDepthCameraIsAnError) {

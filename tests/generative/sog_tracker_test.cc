@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "generative/model_projection.h"
@@ -292,6 +293,38 @@ TEST_F(SogTrackerTest, SequenceStartsFromTheLastPoseWhenItFitsBetter) {
     sequence.Track(stops ? still.frame : on.frame);
     EXPECT_EQ(sequence.last_start(), stops ? last : extrapolated) << (stops ? "stops" : "moves on");
   }
+}
+
+// ChooseStart takes whichever of the extrapolation and the last pose has the higher ε (both
+// clamped), and Optimise from its result equals Optimise from the pose itself, bit for bit: the
+// start's ε is evaluated once, not twice.
+TEST_F(SogTrackerTest, ChooseStartTakesTheHigherEnergyAndOptimiseReusesIt) {
+  SogTracker tracker(model_, rig_, config_, Backend::kCpu, nullptr);
+  const Pose truth = ViewedPose(model_);
+  const Scene scene = Render(model_, rig_, truth);
+  tracker.SetBackgrounds(scene.backgrounds);
+  tracker.SetImages(scene.frame);
+  Pose far = truth;
+  far[kTx] += 25;
+  far[kRz] += 0.3;
+  for (const bool last_is_truth : {true, false}) {
+    const Pose& last = last_is_truth ? truth : far;
+    const Pose& extrapolated = last_is_truth ? far : truth;
+    const OptimiseStart start = tracker.ChooseStart(extrapolated, last);
+    EXPECT_EQ(start.pose, truth) << "the pose whose images fit better";
+    EXPECT_EQ(start.energy.value, tracker.Evaluate(ClampToLimits(model_, truth)).value);
+    const OptimiseResult from_start = tracker.Optimise(start);
+    const OptimiseResult from_pose = tracker.Optimise(truth);
+    EXPECT_EQ(from_start.pose, from_pose.pose);
+    EXPECT_EQ(from_start.energy, from_pose.energy);
+    EXPECT_EQ(from_start.iterations, from_pose.iterations);
+  }
+  // Equal poses: one evaluation, that pose.
+  EXPECT_EQ(tracker.ChooseStart(far, far).pose, far);
+  Pose bad = truth;
+  bad[kTy] = std::nan("");
+  EXPECT_THROW(tracker.ChooseStart(bad, truth), Error);
+  EXPECT_THROW(tracker.ChooseStart(truth, bad), Error);
 }
 
 TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
