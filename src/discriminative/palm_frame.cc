@@ -208,6 +208,8 @@ Eigen::Vector3d HandAxis(const std::vector<Eigen::Vector3f>& points, const Eigen
 PalmFrameOptions PalmFrameOptionsForModel(const HandModel& model, PalmFrameOptions options) {
   options.centre_depth_mm =
       model.palm_slab_centre.z() + model.palm_half_extents.z() - model.palm_centre.z();
+  options.centre_offset_mm = (model.palm_centre - model.palm_slab_centre).head<2>();
+  if (model.handedness == Handedness::kLeft) options.centre_offset_mm.x() *= -1;  // mirrored x
 
   return options;
 }
@@ -326,7 +328,8 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
   out.rotation.col(1) = y;
   out.rotation.col(2) = n;
   out.surface_centre = surface_centre;
-  out.origin = surface_centre - options_.centre_depth_mm * n;
+  out.origin = surface_centre - options_.centre_depth_mm * n +
+               options_.centre_offset_mm.x() * out.rotation.col(0) + options_.centre_offset_mm.y() * y;
   out.confidence = confidence;
   Eigen::Vector2d pix;
   if (camera.Project(surface_centre, &pix)) {

@@ -72,6 +72,10 @@ struct PalmFrameOptions {
   // Distance from the palm's visible surface to the palm-centre site, along -normal, mm: the
   // origin is the site of the hand model (PalmFrameOptionsForModel sets it from the model).
   double centre_depth_mm = 0.0;
+  // The palm-centre site's offset from the palm slab's centre in the palm plane (x, y of the
+  // palm frame), mm: a person's annotated palm centre need not be the slab's centre
+  // (hand_model.h, palm_slab_centre). PalmFrameOptionsForModel sets it from the model.
+  Eigen::Vector2d centre_offset_mm = Eigen::Vector2d::Zero();
   // Finger direction sign: the fingers are where the pixels the opening removed lie. Their 3D
   // centroid must lie at least this far along the axis from the palm centre to decide the sign;
   // otherwise the previous frame's direction (or, with none, "fingers up in the image") decides.

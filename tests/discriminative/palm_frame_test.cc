@@ -72,6 +72,19 @@ TEST(PalmFrameTest, FollowsTheModelPalmOnOpenHandSequences) {
   }
 }
 
+// A person's palm-centre site need not be the centre of the palm's skin: the Dexter 1 replay
+// models put it about (11, 21) mm off in the palm plane (synth/replay.h, palm_centre_offset_mm).
+// The palm frame's origin is the site, not the slab's centre: without the in-plane offset the
+// centre error here is about 24 mm.
+TEST(PalmFrameTest, OriginIsThePalmCentreSiteWhenItIsOffTheSlabCentre) {
+  HandModel model = DefaultHandModel();
+  model.palm_centre += Eigen::Vector3d(11, 21, 0);
+  const PalmErrors e = RunPalm(model, testing::RenderMotion(model, MotionKind::kAbdAdd, 30, /*seed=*/3, /*stride=*/2));
+  Print("offset site", e);
+  EXPECT_EQ(e.missing, 0);
+  EXPECT_LT(Mean(e.centre_mm), 10.0);
+}
+
 // Counting from a fist: curled fingers cover the palm. The plane is fitted to the palm's farther
 // points (PalmFrameOptions::plane_far_fraction), so it stays on the palm. Measured: 9.0 mm /
 // 3.3 deg / 4.8 deg (with all points it was 22.6 mm / 27.8 / 30.1).
