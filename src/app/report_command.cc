@@ -35,7 +35,17 @@ constexpr const char* kProcedural[] = {"abdadd", "fingercount", "fingerwave", "f
 // The Dexter 1 trajectories' file names (the sequence "abdadd" is spelt "adbadd" there).
 constexpr const char* kDexter[] = {"adbadd", "fingercount", "fingerwave", "flexex1",
                                    "pinch",  "random",      "tigergrasp"};
-constexpr const char* kMethods[] = {"sog", "sog+gpimage", "hybrid"};
+// The table's columns: each method with the dataset's own model, then hybrid with the built-in
+// model (a person the tracker was not fitted to).
+struct Column {
+  const char* name;    // the table heading and the JSON key
+  const char* method;  // track --method
+  bool own_model;      // the dataset's hand_model.yaml, else the built-in one
+};
+constexpr Column kColumns[] = {{"sog", "sog", true},
+                               {"sog+gpimage", "sog+gpimage", true},
+                               {"hybrid", "hybrid", true},
+                               {"hybrid, default model", "hybrid", false}};
 
 struct ReportOptions {
   std::string out;
@@ -85,6 +95,7 @@ std::vector<Sequence> Sequences(const ReportOptions& o, std::string* data_dir) {
 
 struct Cell {
   double mean_error_mm = 0;
+  double drift = 0;  // DriftRatio
   double fps = 0;
   nlohmann::json stage_ms;
   EvalRun run;
@@ -93,23 +104,42 @@ struct Cell {
 std::string Slug(const std::string& name) {
   std::string s = name;
   for (char& c : s) {
-    if (c == '/' || c == '+') c = '_';
+    if (c == '/' || c == '+' || c == ' ') c = '_';
+    if (c == ',') c = '-';
   }
   return s;
 }
 
-Cell TrackOne(const ReportOptions& o, const fs::path& sequence, const std::string& name,
-              const std::string& method) {
+// Mean error of the last 20 % of the frames over that of the first 20 % (1: no drift).
+double DriftRatio(const EvalReport& report) {
+  const size_t n = report.per_frame.size(), tail = std::max<size_t>(1, n / 5);
+  auto mean = [&](size_t begin, size_t end) {
+    double sum = 0;
+    int count = 0;
+    for (size_t i = begin; i < end; ++i) {
+      if (report.per_frame[i].valid_count() == 0) continue;
+      sum += report.per_frame[i].mean_mm();
+      ++count;
+    }
+    return count > 0 ? sum / count : 0.0;
+  };
+  const double first = mean(0, std::min(n, tail));
+  return n > 0 && first > 0 ? mean(n - std::min(n, tail), n) / first : 0.0;
+}
+
+Cell TrackOne(const ReportOptions& o, const fs::path& sequence, const std::string& name, const Column& column) {
   MethodOptions tracker;
-  tracker.method = method;
+  tracker.method = column.method;
   tracker.backend = o.backend;
-  ScoredTrack scored =
-      TrackAndScore(sequence.string(), tracker, (fs::path(o.out) / "poses" / (Slug(name) + "." + Slug(method))).string());
+  ScoredTrack scored = TrackAndScore(sequence.string(), tracker,
+                                     (fs::path(o.out) / "poses" / (Slug(name) + "." + Slug(column.name))).string(),
+                                     column.own_model);
   Cell cell;
   cell.fps = scored.stats["fps"].get<double>();
   cell.stage_ms = scored.stats["stage_ms"];
   cell.run = std::move(scored.run);
   cell.mean_error_mm = cell.run.report.mean_error_mm;
+  cell.drift = DriftRatio(cell.run.report);
   return cell;
 }
 
@@ -124,17 +154,20 @@ std::string Markdown(const std::vector<Sequence>& sequences,
                      const nlohmann::json& machine, const ReportOptions& o) {
   std::ostringstream md;
   md << "Mean error (mm, fingertips and palm centre) per sequence, " << o.frames
-     << " frames each, default sensor noise, the dataset's own hand model, --backend " << o.backend
-     << ", on " << machine["description"].get<std::string>() << ".\n\n";
+     << " frames each, default sensor noise, the dataset's own hand model (the last error column: the "
+        "built-in model), --backend "
+     << o.backend << ", on " << machine["description"].get<std::string>()
+     << ". Drift: hybrid's mean error over the last 20 % of the frames / the first 20 %.\n\n";
   md << "| sequence |";
-  for (const char* m : kMethods) md << " " << m << " |";
-  md << "\n|---|";
-  for (size_t k = 0; k < std::size(kMethods); ++k) md << "---|";
+  for (const Column& c : kColumns) md << " " << c.name << " |";
+  md << " hybrid drift |\n|---|";
+  for (size_t k = 0; k <= std::size(kColumns); ++k) md << "---|";
   md << "\n";
   std::map<std::string, std::pair<double, int>> error_sum, fps_sum;
   for (const Sequence& s : sequences) {
     md << "| " << s.name << " |";
-    for (const char* m : kMethods) {
+    for (const Column& column : kColumns) {
+      const std::string m = column.name;
       const Cell& c = cells.at(s.name).at(m);
       md << " " << Fixed(c.mean_error_mm, 1) << " |";
       const std::string group = s.name.rfind("dexter1/", 0) == 0 ? "dexter1" : "procedural";
@@ -143,20 +176,20 @@ std::string Markdown(const std::vector<Sequence>& sequences,
       fps_sum[m].first += c.fps;
       ++fps_sum[m].second;
     }
-    md << "\n";
+    md << " " << Fixed(cells.at(s.name).at("hybrid").drift, 2) << " |\n";
   }
   for (const char* group : {"procedural", "dexter1"}) {
-    if (!error_sum.count(std::string(group) + kMethods[0])) continue;
+    if (!error_sum.count(std::string(group) + kColumns[0].name)) continue;
     md << "| **mean, " << group << "** |";
-    for (const char* m : kMethods) {
-      const auto& [sum, n] = error_sum[std::string(group) + m];
+    for (const Column& c : kColumns) {
+      const auto& [sum, n] = error_sum[std::string(group) + c.name];
       md << " **" << Fixed(sum / n, 1) << "** |";
     }
-    md << "\n";
+    md << " |\n";
   }
   md << "| fps (mean over sequences) |";
-  for (const char* m : kMethods) md << " " << Fixed(fps_sum[m].first / fps_sum[m].second, 1) << " |";
-  md << "\n";
+  for (const Column& c : kColumns) md << " " << Fixed(fps_sum[c.name].first / fps_sum[c.name].second, 1) << " |";
+  md << " |\n";
   return md.str();
 }
 
@@ -194,9 +227,11 @@ int RunReport(const ReportOptions& o) {
     synth.out = (fs::path(o.out) / "sequences" / Slug(s.name)).string();
     synth.force = true;
     RunSynth(synth);
-    for (const char* m : kMethods) {
-      Cell c = TrackOne(o, synth.out, s.name, m);
+    for (const Column& column : kColumns) {
+      const std::string m = column.name;
+      Cell c = TrackOne(o, synth.out, s.name, column);
       json["sequences"][s.name][m] = {{"mean_error_mm", c.mean_error_mm},
+                                      {"drift_ratio", c.drift},
                                       {"fps", c.fps},
                                       {"stage_ms", c.stage_ms},
                                       {"poses", c.run.poses}};
@@ -229,8 +264,8 @@ void AddReportCommand(CLI::App& app, Run* run) {
   auto o = std::make_shared<ReportOptions>();
   CLI::App* cmd = app.add_subcommand(
       "report", "The paper's comparison on this machine: synthesise the seven procedural sequences "
-                "and the seven Dexter 1 replays, track each with sog, sog+gpimage and hybrid, write "
-                "DIR/report.md (mean error per sequence and method, fps), DIR/report.json and "
+                "and the seven Dexter 1 replays, track each with sog, sog+gpimage and hybrid (and hybrid with the built-in model), write "
+                "DIR/report.md (mean error per sequence and method, hybrid's drift, fps), DIR/report.json and "
                 "DIR/fingerwave_errors.png (sog vs hybrid, the paper's Figure 6)");
   cmd->add_option("--out", o->out, "Report directory (DIR)")->required();
   cmd->add_option("--data", o->data,

@@ -34,12 +34,14 @@ PoseRecord MakePoseRecord(int frame, const Pose& pose, const std::string& winner
 // One line of --stream jsonl: what another program needs to follow the hand live.
 std::string StreamLine(const PoseRecord& r, double time_s);
 
-// A synthetic sequence tracked with its own hand model and scored against its ground truth
-// (demo and report): the poses go to POSES_PREFIX.csv, the stats to POSES_PREFIX.stats.json.
+// A synthetic sequence tracked and scored against its ground truth (demo and report): with the
+// dataset's own hand model (DIR/hand_model.yaml) when `own_model`, else with tracker.model. The
+// poses go to POSES_PREFIX.csv, the stats to POSES_PREFIX.stats.json.
 struct ScoredTrack {
   EvalRun run;          // label = the method, the evaluation report
   nlohmann::json stats; // what `track --stats` wrote
 };
-ScoredTrack TrackAndScore(const std::string& dir, const MethodOptions& tracker, const std::string& poses_prefix);
+ScoredTrack TrackAndScore(const std::string& dir, const MethodOptions& tracker, const std::string& poses_prefix,
+                          bool own_model = true);
 
 }  // namespace handtrack::app

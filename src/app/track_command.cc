@@ -185,17 +185,18 @@ int RunTrack(const TrackOptions& o) {
   return 0;
 }
 
-ScoredTrack TrackAndScore(const std::string& dir, const MethodOptions& method, const std::string& poses_prefix) {
+ScoredTrack TrackAndScore(const std::string& dir, const MethodOptions& method, const std::string& poses_prefix,
+                          bool own_model) {
   TrackOptions track;
   track.dir = dir;
   track.tracker = method;
-  track.tracker.model = (std::filesystem::path(dir) / "hand_model.yaml").string();
+  if (own_model) track.tracker.model = (std::filesystem::path(dir) / "hand_model.yaml").string();
   track.out = poses_prefix + ".csv";
   track.stats = poses_prefix + ".stats.json";
   RunTrack(track);
   ScoredTrack scored;
   scored.stats = nlohmann::json::parse(yaml::ReadFileText(track.stats));
-  scored.run.label = method.method;
+  scored.run.label = method.method + (own_model ? "" : ", default model");
   scored.run.ground_truth = (std::filesystem::path(dir) / "annotations" / "Pos3D.txt").string();
   scored.run.poses = track.out;
   scored.run.report = Evaluate(ReadPos3D(scored.run.ground_truth), ReadPoseSites(scored.run.poses));
