@@ -1,5 +1,8 @@
 #include "discriminative/finger_database.h"
 
+#include <algorithm>
+#include <cstdio>
+
 #include <flann/flann.hpp>
 
 #include <cstdlib>
@@ -55,7 +58,25 @@ FingerDatabase::Match FingerDatabase::Nearest(const Eigen::Vector3d& tip_in_palm
 namespace {
 
 constexpr char kMagic[8] = {'H', 'T', 'F', 'I', 'N', 'G', 'D', 'B'};
-constexpr char kCacheFile[] = "finger_databases.bin";
+// One cache file per hand model, "finger_databases_<model hash>.bin", so that switching between
+// models (a fitted one, the datasets' own) does not rebuild each time; at most kMaxCacheFiles are
+// kept, the least recently written removed first.
+constexpr char kCachePrefix[] = "finger_databases_";
+constexpr int kMaxCacheFiles = 16;
+
+void PruneCache(const std::filesystem::path& dir) {
+  std::vector<std::pair<std::filesystem::file_time_type, std::filesystem::path>> files;
+  std::error_code ec;
+  for (const auto& entry : std::filesystem::directory_iterator(dir, ec)) {
+    const std::string name = entry.path().filename().string();
+    if (name.rfind(kCachePrefix, 0) == 0 && entry.path().extension() == ".bin") {
+      files.push_back({entry.last_write_time(ec), entry.path()});
+    }
+  }
+  if (static_cast<int>(files.size()) <= kMaxCacheFiles) return;
+  std::sort(files.begin(), files.end());
+  for (size_t i = 0; i + kMaxCacheFiles < files.size(); ++i) std::filesystem::remove(files[i].second, ec);
+}
 
 void HashBytes(uint64_t* h, const void* data, size_t n) {
   const auto* p = static_cast<const unsigned char*>(data);
@@ -212,7 +233,7 @@ Eigen::Affine3d ModelPalmToWorld(const HandModel& model, const Pose& pose) {
   return t;
 }
 
-std::string FingerDatabaseCachePath(const FingerDatabaseOptions& options) {
+std::string FingerDatabaseCachePath(const FingerDatabaseOptions& options, uint64_t model_hash) {
   std::filesystem::path dir;
   if (!options.cache_dir.empty()) {
     dir = options.cache_dir;
@@ -225,7 +246,9 @@ std::string FingerDatabaseCachePath(const FingerDatabaseOptions& options) {
   } else {
     return {};
   }
-  return (dir / kCacheFile).string();
+  char name[64];
+  std::snprintf(name, sizeof(name), "%s%016llx.bin", kCachePrefix, static_cast<unsigned long long>(model_hash));
+  return (dir / name).string();
 }
 
 FingerDatabases FingerDatabases::Build(const HandModel& model, int levels) {
@@ -244,8 +267,8 @@ FingerDatabases FingerDatabases::Build(const HandModel& model, int levels) {
 FingerDatabases FingerDatabases::ForModel(const HandModel& model, const FingerDatabaseOptions& options) {
   if (!options.use_cache) return Build(model, options.levels);
   if (options.levels < 2) return Build(model, options.levels);  // throws the options error
-  const std::string path = FingerDatabaseCachePath(options);
   const uint64_t hash = FingerDatabaseModelHash(model);
+  const std::string path = FingerDatabaseCachePath(options, hash);
   if (path.empty()) return Build(model, options.levels);
 
   FingerDatabases dbs;
@@ -266,6 +289,7 @@ FingerDatabases FingerDatabases::ForModel(const HandModel& model, const FingerDa
   try {
     std::filesystem::create_directories(std::filesystem::path(path).parent_path());
     yaml::WriteFileAtomically(path, Serialise(dbs));
+    PruneCache(std::filesystem::path(path).parent_path());
   } catch (const std::exception& e) {
     write_error = e.what();
   }

@@ -30,7 +30,7 @@ namespace handtrack {
 struct FingerDatabaseOptions {
   // Discretisation levels per degree of freedom (paper: 8). >= 2.
   int levels = 8;
-  // Folder of the cache file. Empty: $HANDTRACK_CACHE_DIR, else $XDG_CACHE_HOME/handtrack, else
+  // Folder of the cache files (one per model). Empty: $HANDTRACK_CACHE_DIR, else $XDG_CACHE_HOME/handtrack, else
   // $HOME/.cache/handtrack. When no folder can be used the databases are built in memory.
   std::string cache_dir;
   // false: always build, never read or write a cache file.
@@ -108,8 +108,9 @@ uint64_t FingerDatabaseModelHash(const HandModel& model);
 // (kinematics.h). PalmToWorld(pose).inverse() maps a world fingertip into the databases' frame.
 Eigen::Affine3d ModelPalmToWorld(const HandModel& model, const Pose& pose);
 
-// The cache file FingerDatabases::ForModel uses for `options` (empty when no folder is usable).
-std::string FingerDatabaseCachePath(const FingerDatabaseOptions& options);
+// The cache file FingerDatabases::ForModel uses for `options` and the model of `model_hash`
+// (FingerDatabaseModelHash): one file per model; empty when no folder is usable.
+std::string FingerDatabaseCachePath(const FingerDatabaseOptions& options, uint64_t model_hash);
 
 // Version of the cache file layout; bump when the layout or the table contents change.
 inline constexpr uint32_t kFingerDatabaseFormatVersion = 1;

@@ -2,6 +2,8 @@
 // look-up, and the disk cache (format version, model hash, bad files rebuilt).
 #include <gtest/gtest.h>
 
+#include <chrono>
+
 #include <filesystem>
 #include <fstream>
 #include <random>
@@ -82,20 +84,53 @@ TEST(FingerDatabaseTest, CacheIsWrittenReadAndRebuiltWhenStale) {
     EXPECT_EQ(second.finger(f).tips(), first.finger(f).tips());
     EXPECT_EQ(second.finger(f).poses(), first.finger(f).poses());
   }
-  // Another model (a longer index finger): the cache is stale and rebuilt.
+  // Another model (a longer index finger) has its own cache file; switching back to the first
+  // model reads its file again, nothing is rebuilt.
   HandModel other = model;
   other.bones[other.FindBone("index_distal")].length += 3;
   EXPECT_NE(FingerDatabaseModelHash(other), FingerDatabaseModelHash(model));
   const FingerDatabases third = FingerDatabases::ForModel(other, options);
-  EXPECT_EQ(third.source(), DatabaseSource::kRebuiltStale);
+  EXPECT_EQ(third.source(), DatabaseSource::kBuiltNoCache);
+  EXPECT_NE(third.cache_path(), first.cache_path());
   EXPECT_NE(third.finger(1).tips(), first.finger(1).tips());
   EXPECT_EQ(FingerDatabases::ForModel(other, options).source(), DatabaseSource::kLoadedFromCache);
+  EXPECT_EQ(FingerDatabases::ForModel(model, options).source(), DatabaseSource::kLoadedFromCache);
+  // A cache file of another model under this model's name (copied by hand): stale, rebuilt.
+  std::filesystem::copy_file(third.cache_path(), first.cache_path(), std::filesystem::copy_options::overwrite_existing);
+  const FingerDatabases copied = FingerDatabases::ForModel(model, options);
+  EXPECT_EQ(copied.source(), DatabaseSource::kRebuiltStale);
+  EXPECT_EQ(copied.finger(1).tips(), first.finger(1).tips());
   // Another level count is stale too.
   FingerDatabaseOptions six = options;
   six.levels = 6;
   const FingerDatabases coarse = FingerDatabases::ForModel(other, six);
   EXPECT_EQ(coarse.source(), DatabaseSource::kRebuiltStale);
   EXPECT_EQ(coarse.finger(0).poses().size(), 6u * 6 * 6 * 6);
+  std::filesystem::remove_all(options.cache_dir);
+}
+
+// One file per model, at most 16: writing a new one removes the least recently written.
+TEST(FingerDatabaseTest, CacheKeepsTheSixteenNewestModels) {
+  FingerDatabaseOptions options;
+  options.cache_dir = TempCacheDir("prune");
+  std::filesystem::create_directories(options.cache_dir);
+  const auto now = std::filesystem::file_time_type::clock::now();
+  for (int i = 0; i < 20; ++i) {
+    const std::string path = options.cache_dir + "/finger_databases_" + std::to_string(1000 + i) + ".bin";
+    { std::ofstream(path) << "old"; }
+    std::filesystem::last_write_time(path, now - std::chrono::hours(100 - i));
+  }
+  { std::ofstream(options.cache_dir + "/notes.txt") << "not a cache file"; }
+  const FingerDatabases dbs = FingerDatabases::ForModel(DefaultHandModel(), options);
+  int caches = 0;
+  for (const auto& e : std::filesystem::directory_iterator(options.cache_dir)) {
+    if (e.path().extension() == ".bin") ++caches;
+  }
+  EXPECT_EQ(caches, 16);
+  EXPECT_TRUE(std::filesystem::exists(dbs.cache_path()));
+  EXPECT_FALSE(std::filesystem::exists(options.cache_dir + "/finger_databases_1000.bin")) << "the oldest goes first";
+  EXPECT_TRUE(std::filesystem::exists(options.cache_dir + "/finger_databases_1019.bin"));
+  EXPECT_TRUE(std::filesystem::exists(options.cache_dir + "/notes.txt"));
   std::filesystem::remove_all(options.cache_dir);
 }
 
