@@ -95,6 +95,22 @@ TEST_F(TrackCli, CameraMissingInSomeFramesIsSkippedAndSaidOnce) {
   EXPECT_NE(r.err.find("skipped"), std::string::npos) << r.err;
 }
 
+// RGB and depth counts differ (depth missing in two frames): the fusion tracks the frames every
+// camera has, with one warning, and the poses file has exactly those frames.
+TEST_F(TrackCli, HybridTracksTheCommonFramesWhenDepthIsMissingInSome) {
+  const fs::path d = Copy("track_missing_depth");
+  fs::remove(d / "depth" / "000002.png");
+  fs::remove(d / "depth" / "000004.png");
+  const auto r = RunHandtrack("track " + d.string() + " --method hybrid --backend cpu --out " + (d / "p.csv").string() + Model(d));
+  ASSERT_EQ(r.status, 0) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find("warning"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("only the frames every camera has are tracked"), std::string::npos) << r.err;
+  const std::vector<PoseRecord> rows = ReadPosesCsv((d / "p.csv").string());
+  ASSERT_EQ(rows.size(), 4u);
+  for (const PoseRecord& row : rows) EXPECT_TRUE(row.frame != 2 && row.frame != 4) << row.frame;
+}
+
 TEST_F(TrackCli, AllBackgroundFrameKeepsThePoseAndSaysNone) {
   const fs::path d = Copy("track_background");
   for (const char* cam : {"rgb0", "rgb1", "rgb2", "rgb3", "rgb4"}) {
