@@ -31,3 +31,6 @@ target_link_libraries(hog_bench PRIVATE handtrack_fingertips handtrack_render ha
 
 handtrack_add_bench(capture_bench capture_bench.cc)
 target_link_libraries(capture_bench PRIVATE handtrack_capture opencv_imgproc)
+
+handtrack_add_bench(fit_model_bench fit_model_bench.cc)
+target_link_libraries(fit_model_bench PRIVATE handtrack_fitting handtrack_render handtrack_synth opencv_imgcodecs)

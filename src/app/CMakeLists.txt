@@ -19,6 +19,7 @@ add_library(handtrack_app STATIC
   train_detector_command.cc
   detect_command.cc
   detections_overlay.cc
+  fit_model_command.cc
 )
 target_link_libraries(handtrack_app PUBLIC
   handtrack_model
@@ -32,6 +33,7 @@ target_link_libraries(handtrack_app PUBLIC
   handtrack_fingertip_training
   handtrack_discriminative
   handtrack_fusion
+  handtrack_fitting
   handtrack_yaml
   CLI11::CLI11
   opencv_imgproc

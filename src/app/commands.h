@@ -24,5 +24,6 @@ void AddRecordCommand(CLI::App& app, Run* run);
 void AddServeFakeCommand(CLI::App& app, Run* run);
 void AddTrainDetectorCommand(CLI::App& app, Run* run);
 void AddDetectCommand(CLI::App& app, Run* run);
+void AddFitModelCommand(CLI::App& app, Run* run);
 
 }  // namespace handtrack::app

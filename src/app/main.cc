@@ -28,6 +28,7 @@ int main(int argc, char** argv) {
   handtrack::app::AddServeFakeCommand(app, &run);
   handtrack::app::AddTrainDetectorCommand(app, &run);
   handtrack::app::AddDetectCommand(app, &run);
+  handtrack::app::AddFitModelCommand(app, &run);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

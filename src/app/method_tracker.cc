@@ -1,7 +1,5 @@
 #include "app/method_tracker.h"
 
-#include <filesystem>
-#include <opencv2/imgcodecs.hpp>
 
 #include "discriminative/discriminative_config.h"
 #include "discriminative/palm_frame.h"
@@ -150,22 +148,6 @@ MethodFrame MethodTracker::Track(const FrameSet& frame) {
   out.tracked = r.tracked;
   out.iterations = r.iterations;
   last_pose_ = r.pose;
-  return out;
-}
-
-std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig) {
-  std::vector<cv::Mat> out;
-  for (int c : rig.RgbCameraIndices()) {
-    cv::Mat image;
-    if (!dir.empty()) {
-      const std::filesystem::path p = std::filesystem::path(dir) / "background" / (rig.cameras[c].name + ".png");
-      if (std::filesystem::exists(p)) {
-        image = cv::imread(p.string(), cv::IMREAD_COLOR);
-        if (image.empty()) throw Error(p.string() + ": cannot decode image");
-      }
-    }
-    out.push_back(image);
-  }
   return out;
 }
 

@@ -91,7 +91,4 @@ class MethodTracker {
   Pose last_pose_ = Pose::Zero();
 };
 
-// DIR/background/<camera>.png for every RGB camera of `rig`; an empty Mat where there is none.
-std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig);
-
 }  // namespace handtrack::app

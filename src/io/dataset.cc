@@ -386,4 +386,20 @@ std::vector<FramePose> DatasetReader::ReadPoseAnnotations() const {
   return handtrack::ReadPoseAnnotations((dir_ / "annotations" / "pose.csv").string());
 }
 
+std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig) {
+  std::vector<cv::Mat> out;
+  for (int c : rig.RgbCameraIndices()) {
+    cv::Mat image;
+    if (!dir.empty()) {
+      const std::filesystem::path p = std::filesystem::path(dir) / "background" / (rig.cameras[c].name + ".png");
+      if (std::filesystem::exists(p)) {
+        image = cv::imread(p.string(), cv::IMREAD_COLOR);
+        if (image.empty()) throw Error(p.string() + ": cannot decode image");
+      }
+    }
+    out.push_back(image);
+  }
+  return out;
+}
+
 }  // namespace handtrack

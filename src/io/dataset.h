@@ -87,6 +87,11 @@ enum class FrameSelection {
   kAll,     // every frames.csv row; missing images are flagged in the FrameSet
 };
 
+// DIR/background/<camera>.png for every RGB camera of `rig` (RgbCameraIndices order), the static
+// background the image SoG removes; an empty Mat where there is none or `dir` is empty. Throws
+// handtrack::Error for a file that exists but does not decode.
+std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig);
+
 // Reads a dataset.
 class DatasetReader {
  public:

@@ -10,6 +10,11 @@ add_dependencies(app_test handtrack)
 handtrack_add_test(NAME detect_cli_test SOURCES detect_cli_test.cc LIBS handtrack_fingertips opencv_imgcodecs)
 target_compile_definitions(detect_cli_test PRIVATE HANDTRACK_BINARY="$<TARGET_FILE:handtrack>")
 add_dependencies(detect_cli_test handtrack)
+# fit-model runs for about 20 s: not beside the live tests (see tests/fitting/CMakeLists.txt).
+handtrack_add_test(NAME fit_model_cli_test SOURCES fit_model_cli_test.cc LIBS handtrack_model opencv_imgcodecs opencv_core
+  LOCK loopback_gige)
+target_compile_definitions(fit_model_cli_test PRIVATE HANDTRACK_BINARY="$<TARGET_FILE:handtrack>")
+add_dependencies(fit_model_cli_test handtrack)
 handtrack_add_test(NAME train_detector_cli_test SOURCES train_detector_cli_test.cc LIBS handtrack_fingertips)
 target_compile_definitions(train_detector_cli_test PRIVATE HANDTRACK_BINARY="$<TARGET_FILE:handtrack>")
 add_dependencies(train_detector_cli_test handtrack)
