@@ -7,4 +7,4 @@ handtrack_add_test(NAME capture_test
   SOURCES
   synchroniser_test.cc
   rig_capture_test.cc
-  LIBS handtrack_capture handtrack_io PkgConfig::ARAVIS LOCK loopback_gige)
+  LIBS handtrack_capture handtrack_io PkgConfig::ARAVIS LOCK loopback_gige SERIAL)
