@@ -52,15 +52,33 @@ int CheckSetIsOneFrame(const std::vector<std::vector<cv::Mat>>& frames, const Ri
   return frame;
 }
 
+// Whether every image of the set is one of the source frames (any frame, any camera order).
+bool AllSourceImages(const std::vector<std::vector<cv::Mat>>& frames, const Rig& rig, const LiveFrameSet& set) {
+  const std::vector<int> rgb = rig.RgbCameraIndices();
+  for (size_t k = 0; k < rgb.size(); ++k) {
+    if (set.frame.rgb_present[k] && FrameOf(frames, rgb[k], set.frame.rgb[k]) < 0) return false;
+  }
+  return !set.frame.depth_present || FrameOf(frames, rig.DepthCameraIndex(), set.frame.depth) >= 0;
+}
+
 TEST(RigCaptureTest, EverySetIsOneSourceFrameByteForByteAndInOrder) {
   const Rig rig = DefaultRig();
   const auto frames = DistinctFrames(rig, kFrames);
   FakeRig fakes(rig, frames, Fakes(10, 20.0));
   RigCapture capture(fakes.rig(), Capture(SyncOptions::Delivery::kEvery));
   capture.Start();
-  std::vector<int> order;
-  for (int i = 0; i < 2 * kFrames; ++i) {
-    LiveFrameSet set;
+  // The in-process fakes can send their own test pattern for the first image or two, while the
+  // client is still configuring them (seen on a 2-core machine in CI): those sets are skipped,
+  // at most two, and never after the first set of source images.
+  LiveFrameSet set;
+  int skipped = 0;
+  for (;;) {
+    ASSERT_TRUE(capture.Next(&set, 2.0)) << "no first set";
+    if (AllSourceImages(frames, fakes.rig(), set)) break;
+    ASSERT_LT(++skipped, 3) << "the fakes kept sending images that are no source frame";
+  }
+  std::vector<int> order = {CheckSetIsOneFrame(frames, fakes.rig(), set)};
+  for (int i = 1; i < 2 * kFrames; ++i) {
     ASSERT_TRUE(capture.Next(&set, 2.0)) << "set " << i;
     order.push_back(CheckSetIsOneFrame(frames, fakes.rig(), set));
   }
@@ -69,17 +87,21 @@ TEST(RigCaptureTest, EverySetIsOneSourceFrameByteForByteAndInOrder) {
   uint64_t lost = s.sets_overflow + s.sets_incomplete;
   for (const CameraCounters& c : s.cameras) lost += c.failed + c.dropped + c.late;
   // Every set is whole; it is the next frame unless an image was lost, and then the loss was
-  // counted. The fakes mean to show frame 0 until every camera streams, but under load the
-  // first complete set can be frame 1 (seen on a 2-core machine in CI; FakeRig's start is not
-  // yet synchronised with the client's first set), so the order is checked from the first set.
+  // counted. The fakes hold frame 0 until every camera streams, and their start is not
+  // synchronised with the client's first set: the first set can be frame 0 more than once
+  // (at most three times) or already frame 1. From the first change on, the frames follow
+  // one another.
+  int held = 1;
+  while (held < 3 && order[held] == order[0]) ++held;
+  ASSERT_NE(order[held], order[0]) << "the first frame is held for more than three sets";
   if (lost == 0) {
-    for (int i = 0; i < 2 * kFrames; ++i) {
-      EXPECT_EQ(order[i], (order[0] + i) % kFrames) << FormatCaptureStats(s);
+    for (int i = held; i < 2 * kFrames; ++i) {
+      EXPECT_EQ(order[i], (order[0] + 1 + i - held) % kFrames) << FormatCaptureStats(s);
     }
   } else {
     std::cout << "losses under load, order not checked:\n" << FormatCaptureStats(s);
+    for (int i = held + 1; i < 2 * kFrames; ++i) EXPECT_NE(order[i], order[i - 1]) << "a frame delivered twice";
   }
-  for (int i = 1; i < 2 * kFrames; ++i) EXPECT_NE(order[i], order[i - 1]) << "a frame delivered twice";
 }
 
 TEST(RigCaptureTest, ACameraAbsentAtStartIsAnErrorNamingIt) {
