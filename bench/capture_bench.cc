@@ -33,6 +33,21 @@ std::vector<cv::Mat> Images(const Rig& rig) {
   return out;
 }
 
+// One image per camera, image_of(c), stamped t on the device clock and 1 ms later on the host's;
+// then the set they form.
+template <typename ImageOf>
+bool PushAndPop(Synchroniser* sync, const Rig& rig, int64_t t, const ImageOf& image_of, LiveFrameSet* set) {
+  for (size_t c = 0; c < rig.cameras.size(); ++c) {
+    CapturedFrame f;
+    f.camera = static_cast<int>(c);
+    f.image = image_of(c);
+    f.device_timestamp_ns = t;
+    f.host_timestamp_ns = t + 1000000;
+    sync->Push(std::move(f));
+  }
+  return sync->Pop(set, 0.0);
+}
+
 // Grouping six images into a set and handing it over (images shared, not copied).
 void BM_SynchroniserPerFrameSet(benchmark::State& state) {
   const Rig rig = DefaultRig();
@@ -44,15 +59,7 @@ void BM_SynchroniserPerFrameSet(benchmark::State& state) {
   LiveFrameSet set;
   for (auto _ : state) {
     t += 33333333;
-    for (size_t c = 0; c < rig.cameras.size(); ++c) {
-      CapturedFrame f;
-      f.camera = static_cast<int>(c);
-      f.image = images[c];
-      f.device_timestamp_ns = t;
-      f.host_timestamp_ns = t + 1000000;
-      sync.Push(std::move(f));
-    }
-    benchmark::DoNotOptimize(sync.Pop(&set, 0.0));
+    benchmark::DoNotOptimize(PushAndPop(&sync, rig, t, [&](size_t c) { return images[c]; }, &set));
   }
   state.counters["sets/s"] = benchmark::Counter(static_cast<double>(state.iterations()), benchmark::Counter::kIsRate);
 }
@@ -68,19 +75,16 @@ void BM_CaptureAndSynchronisePerFrameSet(benchmark::State& state) {
   LiveFrameSet set;
   for (auto _ : state) {
     t += 33333333;
-    for (size_t c = 0; c < rig.cameras.size(); ++c) {
-      CapturedFrame f;
-      f.camera = static_cast<int>(c);
+    const auto received = [&](size_t c) {
+      cv::Mat image;
       if (rig.cameras[c].kind == CameraKind::kDepth) {
-        f.image = wire[c].clone();
+        image = wire[c].clone();
       } else {
-        cv::cvtColor(wire[c], f.image, cv::COLOR_RGB2BGR);
+        cv::cvtColor(wire[c], image, cv::COLOR_RGB2BGR);
       }
-      f.device_timestamp_ns = t;
-      f.host_timestamp_ns = t + 1000000;
-      sync.Push(std::move(f));
-    }
-    benchmark::DoNotOptimize(sync.Pop(&set, 0.0));
+      return image;
+    };
+    benchmark::DoNotOptimize(PushAndPop(&sync, rig, t, received, &set));
   }
 }
 BENCHMARK(BM_CaptureAndSynchronisePerFrameSet)->Args({320, 240})->Args({640, 480})->Unit(benchmark::kMicrosecond);
