@@ -27,6 +27,8 @@ namespace {
 
 // A new client's images start from frame 0 again after this long without any image.
 constexpr long long kSessionGapNs = 1000000000LL;
+// How early a fake may wake before the multiple of its period that it sleeps for.
+constexpr long long kEarlyWakeUs = 200;
 
 // The bytes a camera sends for one image: RGB8 for rgb cameras, Mono16 little endian for depth.
 std::vector<unsigned char> WireBytes(const cv::Mat& image, const Camera& camera, int frame) {
@@ -134,37 +136,61 @@ extern "C" void freeifaddrs(ifaddrs* list) {
 namespace handtrack {
 
 // The fill-pattern callback: runs in the fake's thread once per image.
+//
+// Each fake wakes on a multiple of its frame period on the real-time clock and stamps the image
+// with the time it filled it, which a loaded host delays by any amount. Numbering images by that
+// stamp lets two fakes that fill the same wake-up disagree on the frame, and the client then
+// pairs images of different frames. So the callback names the period it belongs to (the slot),
+// shows that slot's frame, and restamps the image with the slot's start: content and timestamp
+// agree by construction, and every fake that fills slot s sends frame (s - start) with the same
+// timestamp. A fake that runs a whole period late skips a slot: that set is incomplete at the
+// client, which counts it, as a real camera's lost frame.
 void FakeRigFill(void* arv_buffer, void* data, unsigned /*exposure*/, unsigned /*gain*/, int /*format*/) {
   ArvBuffer* buffer = static_cast<ArvBuffer*>(arv_buffer);
   FakeRig::Fill* fill = static_cast<FakeRig::Fill*>(data);
   FakeRig* rig = fill->rig;
-  guint32 period_us = 0;
-  arv_fake_camera_read_register(fill->fake, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US, &period_us);
-  const long long period_ns = std::max<long long>(1, static_cast<long long>(period_us) * 1000);
-  long long t = static_cast<long long>(arv_buffer_get_timestamp(buffer));
-  if (t == 0) t = g_get_monotonic_time() * 1000LL;
+  guint32 period_register = 0;
+  arv_fake_camera_read_register(fill->fake, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US, &period_register);
+  const long long period_us = std::max<long long>(1, period_register);
+  const long long now_us = g_get_real_time();
+  // The wake-up can precede the multiple by microseconds (the sleep runs on the monotonic clock,
+  // the multiple is on the real-time one): a little margin keeps it in its own slot. The margin
+  // stays small because a fake's first image after the client starts it is filled at once, off
+  // the grid, and must not be counted in the slot its next, regular image fills.
+  long long slot = (now_us + std::min(kEarlyWakeUs, period_us / 8)) / period_us;
   long frame = 0;
   {
     std::lock_guard lock(rig->mutex_);
-    if (t - rig->last_fill_ns_ > kSessionGapNs) {  // a new client
+    const long long now_ns = now_us * 1000;
+    if (now_ns - rig->last_fill_ns_ > kSessionGapNs) {  // a new client
       rig->started_ = false;
       rig->seen_.assign(rig->seen_.size(), false);
+      rig->last_slot_.assign(rig->last_slot_.size(), 0);
+      rig->newest_slot_ = 0;
     }
-    rig->last_fill_ns_ = std::max(rig->last_fill_ns_, t);
+    rig->last_fill_ns_ = std::max(rig->last_fill_ns_, now_ns);
+    // Never back in time; two images in one slot (an off-grid first image just before the
+    // multiple) carry the same frame and timestamp, and the client drops one of them.
+    slot = std::max(slot, rig->last_slot_[fill->camera]);
+    rig->last_slot_[fill->camera] = slot;
+    rig->newest_slot_ = std::max(rig->newest_slot_, slot);
     if (!rig->started_) {
+      // Until every fake streams, every image is frame 0. Frame 0 is the newest slot any fake
+      // has filled when the last one starts, so no slot is frame 0 on one camera and frame 1 on
+      // another.
       rig->seen_[fill->camera] = true;
       bool all = true;
       for (bool s : rig->seen_) all = all && s;
       if (all) {
         rig->started_ = true;
-        rig->start_ns_ = t;
+        rig->start_slot_ = rig->newest_slot_;
       }
     } else {
-      // The fakes wake on multiples of the period of one clock, so slots line up across cameras.
-      frame = std::max(0L, static_cast<long>(std::llround(static_cast<double>(t - rig->start_ns_) / period_ns)));
+      frame = static_cast<long>(std::max(0LL, slot - rig->start_slot_));
     }
     ++rig->served_[fill->camera];
   }
+  arv_buffer_set_timestamp(buffer, static_cast<guint64>(slot * period_us * 1000));
   const std::vector<unsigned char>& bytes = rig->frames_[frame % rig->frames_.size()][fill->camera];
   size_t size = 0;
   void* out = const_cast<void*>(arv_buffer_get_data(buffer, &size));
@@ -212,6 +238,7 @@ void FakeRig::StartFakes(const FakeRigOptions& o) {
   if (o.loss_permille < 0.0 || o.loss_permille > 1000.0) throw Error("fake rig: loss must be 0..1000 per thousand");
   const size_t n = rig_.cameras.size();
   seen_.assign(n, false);
+  last_slot_.assign(n, 0);
   served_.assign(n, 0);
   for (size_t c = 0; c < n; ++c) {
     Camera& cam = rig_.cameras[c];

@@ -27,8 +27,10 @@ struct FakeRigOptions {
 //
 // All cameras show the same dataset frame at the same time: frame = slot mod N, where slot counts
 // frame periods on the fakes' common clock from the moment every camera is streaming (before
-// that, every camera shows frame 0, so the first complete set a client sees is frame 0). When no
-// camera has sent anything for a second the count starts again for the next client.
+// that, every camera shows frame 0, so the first complete set a client sees is frame 0). Each
+// image's timestamp is the start of its slot, so images of one frame carry one timestamp on
+// every camera, however late a fake thread ran. When no camera has sent anything for a second
+// the count starts again for the next client.
 class FakeRig {
  public:
   // Loads every image of `dataset_dir` (so serving costs a copy, not a PNG decode) and starts
@@ -67,7 +69,9 @@ class FakeRig {
   mutable std::mutex mutex_;
   std::vector<bool> seen_;
   bool started_ = false;
-  long long start_ns_ = 0;
+  long long start_slot_ = 0;
+  long long newest_slot_ = 0;         // the newest slot any camera has filled
+  std::vector<long long> last_slot_;  // per camera, the slot of its last image
   long long last_fill_ns_ = 0;
   std::vector<long> served_;
 };

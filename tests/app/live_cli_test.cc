@@ -198,12 +198,6 @@ TEST(LiveCli, LiveTrackingOfServedFramesEqualsOfflineTracking) {
 // The default method live: the hybrid tracker, its first pose from depth (no --init-pose), gives
 // what offline `track --init rest` gives, frame for frame and winner for winner.
 TEST(LiveCli, LiveHybridTrackingFromDepthEqualsOfflineTracking) {
-  // Quarantined: in two of four clean-clone CI runs on 2 cores this differed from offline
-  // (0.91 mm; once a different winner at frame 1), most likely FakeRig's frame numbering at the
-  // start (fake_rig.h: a slot can mix frame 0 and frame 1 when one fake thread runs late).
-  // Re-enable with a shared frame counter in FakeRig. The sog live test above still checks
-  // live = offline.
-  GTEST_SKIP() << "quarantined until FakeRig numbers frames with one shared counter";
   constexpr int kFrames = 8;
   const fs::path dir = TempDir("live_hybrid");
   const fs::path source = dir / "source", rig = dir / "rig.yaml";
