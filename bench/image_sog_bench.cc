@@ -88,7 +88,25 @@ BENCHMARK(BM_ImageSoG5CamerasCpu)->ArgName("with_hsv")->Arg(1)->Arg(0)->Unit(ben
 // The shaders run on the driver's threads: wall time is what a frame pays.
 BENCHMARK(BM_ImageSoG5CamerasVulkan)->ArgName("with_hsv")->Arg(1)->Arg(0)->Unit(benchmark::kMillisecond)->UseRealTime();
 
+// The fixed cost of one Vulkan quadtree Build: a 2x2 image still runs every level's dispatch,
+// the barriers between them and one submit + wait. On lavapipe this is about half of a
+// 320x240 camera's time, the part that one submission for all cameras would share.
+void BM_QuadtreeFixedCostVulkan(benchmark::State& state) {
+  gpu::Context* ctx = BenchVulkanContext();
+  if (ctx == nullptr) {
+    state.SkipWithError("no Vulkan device");
+    return;
+  }
+  auto quadtree = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
+  const cv::Mat tiny(2, 2, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5)), background(2, 2, CV_32FC3, cv::Scalar(0, 0, 0));
+  ImageSoG out;
+  for (auto _ : state) quadtree->Build(tiny, background, &out);
+  state.SetLabel(ctx->info().name);
+}
+BENCHMARK(BM_QuadtreeFixedCostVulkan)->Unit(benchmark::kMillisecond)->UseRealTime();
+
 }  // namespace
 }  // namespace handtrack
+
 
 BENCHMARK_MAIN();
