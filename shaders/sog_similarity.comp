@@ -158,9 +158,12 @@ void BlockPartials(uint block) {
   }
   const float e_ii = kPi * g.sigma2;
   for (uint j0 = 0u; j0 == 0u || j0 < push.model_count; j0 += kModelsPerChunk) {
-    for (uint k = 0u; k < kModelsPerChunk; ++k) {
+    // The chunk's model Gaussians only (a shorter last chunk, or fewer than fit): the slots of
+    // the others are never read.
+    const uint chunk = min(kModelsPerChunk, push.model_count - min(j0, push.model_count));
+    for (uint k = 0u; k < chunk; ++k) {
       grad = vec3(0.0);
-      if (in_block && j0 + k < push.model_count) {
+      if (in_block) {
         const float e = PairEnergy(g, camera, j0 + k, grad);
         if (one_chunk) sum += e;
       }
