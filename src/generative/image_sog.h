@@ -58,6 +58,11 @@ class QuadtreeBuilder {
  public:
   virtual ~QuadtreeBuilder() = default;
   virtual void Build(const cv::Mat& hsv, const cv::Mat& background_hsv, ImageSoG* out) = 0;
+  // The same from the camera's 8-bit BGR image: HsvConverter's conversion, then Build. The CPU
+  // builder converts with CpuHsvConverter; the Vulkan one runs hsv_from_bgr.comp in the same
+  // submission as the quadtree, so the HSV image never crosses to the host (on lavapipe that
+  // saves a submit and two copies of it per camera). Throws as CheckBgrImage and Build do.
+  virtual void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) = 0;
   virtual Backend backend() const = 0;
 };
 

@@ -39,6 +39,7 @@
 #include <cstring>
 #include <string>
 
+#include "generative/hsv_image.h"
 #include "generative/image_sog.h"
 #include "generative/image_sog_internal.h"
 #include "handtrack/error.h"
@@ -93,8 +94,12 @@ void CheckImages(const cv::Mat& hsv, const cv::Mat& background, const char* who)
     throw Error(std::string(who) + ": expected a CV_32FC3 HSV image, got type " +
                 std::to_string(hsv.type()));
   }
+  CheckBackground(background, hsv.size(), who);
+}
+
+void CheckBackground(const cv::Mat& background, cv::Size size, const char* who) {
   if (background.empty()) return;
-  if (background.type() != CV_32FC3 || background.size() != hsv.size()) {
+  if (background.type() != CV_32FC3 || background.size() != size) {
     throw Error(std::string(who) + ": the background must be a CV_32FC3 HSV image of the image's size");
   }
 }
@@ -256,9 +261,16 @@ class CpuQuadtreeBuilder final : public QuadtreeBuilder {
     for (int level = g.top(); level >= 0; --level) EmitLevel(g, level, use_bg, out);
   }
 
+  void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) override {
+    hsv_.Convert(bgr, &hsv_image_);
+    Build(hsv_image_, background_hsv, out);
+  }
+
   Backend backend() const override { return Backend::kCpu; }
 
  private:
+  CpuHsvConverter hsv_;
+  cv::Mat hsv_image_;
   // Level 0: every min_size square sums its pixels in raster order (the shader's order). Per
   // image row, the per-pixel terms are computed into planar arrays and added into planar
   // accumulators of the current row of squares (both vectorisable), which are stored into the

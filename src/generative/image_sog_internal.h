@@ -62,6 +62,8 @@ void CheckOptions(const QuadtreeOptions& options);
 // Throws handtrack::Error unless `hsv` is a non-empty CV_32FC3 image and `background` is empty
 // or CV_32FC3 of the same size.
 void CheckImages(const cv::Mat& hsv, const cv::Mat& background, const char* who);
+// The background alone: empty, or CV_32FC3 of `size`.
+void CheckBackground(const cv::Mat& background, cv::Size size, const char* who);
 bool UsesBackground(const cv::Mat& background, const QuadtreeOptions& options);
 
 }  // namespace handtrack::quadtree

@@ -1,5 +1,5 @@
 // The Vulkan quadtree builder: the algorithm of image_sog_cpu.cc in four shaders, recorded once
-// per image size into one command buffer:
+// per image size into one command buffer (BuildFromBgr puts hsv_from_bgr.comp in front):
 //   quadtree_reduce.comp       per level, finest first: sums per square + homogeneity flag
 //   quadtree_mark.comp         per square of the pyramid: leaf? kept (background)? + local scan
 //   quadtree_scan_blocks.comp  one workgroup: exclusive scan of the per-workgroup counts
@@ -10,6 +10,7 @@
 #include <cstring>
 #include <string>
 
+#include "generative/hsv_image.h"
 #include "generative/image_sog.h"
 #include "generative/image_sog_internal.h"
 #include "gpu/buffer.h"
@@ -17,6 +18,7 @@
 #include "gpu/kernel.h"
 #include "gpu/sequence.h"
 #include "handtrack/error.h"
+#include "handtrack/shaders/hsv_from_bgr_spv.h"
 #include "handtrack/shaders/quadtree_emit_spv.h"
 #include "handtrack/shaders/quadtree_mark_spv.h"
 #include "handtrack/shaders/quadtree_reduce_spv.h"
@@ -29,6 +31,7 @@ using quadtree::FloatParams;
 using quadtree::Geometry;
 
 constexpr uint32_t kReduceWorkgroup = 64;
+constexpr uint32_t kHsvWorkgroup = 64;
 
 // Push constants: the layouts of the shaders' Push blocks.
 struct ReducePush {
@@ -70,39 +73,58 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
                         sizeof(ScanPush), {scan_workgroup_}}),
         emit_(context, {"quadtree_emit", shaders::quadtree_emit_spv, 6, sizeof(EmitPush),
                         {scan_workgroup_}}),
-        sequence_(context, static_cast<uint32_t>(levels_) + 3) {
+        hsv_(context, {"hsv_from_bgr", shaders::hsv_from_bgr_spv, 2, sizeof(uint32_t), {kHsvWorkgroup}}),
+        sequence_(context, static_cast<uint32_t>(levels_) + 4) {
     // Warm-up: lavapipe compiles each pipeline at its first dispatch (100+ ms); pay it here, with
     // the background path on, not in the first tracked frame.
     cv::Mat tiny(2, 2, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5)), bg(2, 2, CV_32FC3, cv::Scalar(0, 0, 0));
     ImageSoG out;
     Build(tiny, bg, &out);
+    BuildFromBgr(cv::Mat(2, 2, CV_8UC3, cv::Scalar(10, 20, 30)), bg, &out);
   }
 
   void Build(const cv::Mat& hsv, const cv::Mat& background_hsv, ImageSoG* out) override {
     quadtree::CheckImages(hsv, background_hsv, "quadtree (Vulkan)");
     const bool use_bg = quadtree::UsesBackground(background_hsv, options_);
-    Prepare(hsv.cols, hsv.rows, use_bg);
+    Prepare(hsv.cols, hsv.rows, use_bg, /*from_bgr=*/false);
     Upload(hsv, input_.get());
     if (use_bg) Upload(background_hsv, background_.get());
-    sequence_.Run();
-    uint32_t count = 0;
-    count_->Download(&count, sizeof(count));
-    out->width = hsv.cols;
-    out->height = hsv.rows;
-    out->gaussians.resize(count);
-    static_assert(sizeof(ImageGaussian) == 6 * sizeof(float), "ImageGaussian must be 6 packed floats");
-    if (count > 0) gaussians_->Download(out->gaussians.data(), count * sizeof(ImageGaussian));
+    Run(hsv.cols, hsv.rows, out);
+  }
+
+  void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) override {
+    CheckBgrImage(bgr, "quadtree (Vulkan)");
+    quadtree::CheckBackground(background_hsv, bgr.size(), "quadtree (Vulkan)");
+    const bool use_bg = quadtree::UsesBackground(background_hsv, options_);
+    Prepare(bgr.cols, bgr.rows, use_bg, /*from_bgr=*/true);
+    UploadBgr(bgr);
+    if (use_bg) Upload(background_hsv, background_.get());
+    Run(bgr.cols, bgr.rows, out);
   }
 
   Backend backend() const override { return Backend::kVulkan; }
 
  private:
-  // Buffers for one image size, and the recorded commands for it and background on/off.
-  void Prepare(int width, int height, bool use_bg) {
+  // Runs the recorded commands and reads the leaves back.
+  void Run(int width, int height, ImageSoG* out) {
+    sequence_.Run();
+    uint32_t count = 0;
+    count_->Download(&count, sizeof(count));
+    out->width = width;
+    out->height = height;
+    out->gaussians.resize(count);
+    static_assert(sizeof(ImageGaussian) == 6 * sizeof(float), "ImageGaussian must be 6 packed floats");
+    if (count > 0) gaussians_->Download(out->gaussians.data(), count * sizeof(ImageGaussian));
+  }
+
+  // Buffers for one image size, and the recorded commands for it, background on/off and the
+  // input (HSV uploaded, or BGR converted on the device).
+  void Prepare(int width, int height, bool use_bg, bool from_bgr) {
     if (width == width_ && height == height_) {
-      if (use_bg != use_bg_) {
-        Record(Geometry(width, height, options_), use_bg);
+      if (use_bg != use_bg_ || from_bgr != from_bgr_) {
+        Record(Geometry(width, height, options_), use_bg, from_bgr);
         use_bg_ = use_bg;
+        from_bgr_ = from_bgr;
       }
       return;
     }
@@ -123,6 +145,7 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     using gpu::BufferUse;
     auto make = [&](size_t bytes, BufferUse use) { return std::make_unique<Buffer>(ctx_, bytes, use); };
     input_ = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
+    bgr_ = make((pixels * 3 + 3) / 4 * 4, BufferUse::kUpload);  // read as whole uints
     background_ = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
     stats_ = make(total * quadtree::kStatCount * sizeof(float), BufferUse::kDevice);
     homogeneous_ = make(total * sizeof(uint32_t), BufferUse::kDevice);
@@ -143,22 +166,29 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     }
     levels_table_->Upload(table.data(), table.size() * sizeof(uint32_t));
 
+    hsv_.Bind({bgr_.get(), input_.get()});
     reduce_.Bind({input_.get(), background_.get(), stats_.get(), homogeneous_.get()});
     mark_.Bind({stats_.get(), homogeneous_.get(), levels_table_.get(), colour_.get(), keep_.get(),
                 local_offset_.get(), block_sums_.get()});
     scan_.Bind({block_sums_.get(), count_.get()});
     emit_.Bind({levels_table_.get(), colour_.get(), keep_.get(), local_offset_.get(),
                 block_sums_.get(), gaussians_.get()});
-    Record(g, use_bg);
+    Record(g, use_bg, from_bgr);
     width_ = width;
     height_ = height;
     use_bg_ = use_bg;
+    from_bgr_ = from_bgr;
   }
 
-  void Record(const Geometry& g, bool use_bg) {
+  void Record(const Geometry& g, bool use_bg, bool from_bgr) {
     const uint32_t blocks = static_cast<uint32_t>((g.total + scan_workgroup_ - 1) / scan_workgroup_);
     const uint32_t w = static_cast<uint32_t>(g.width), h = static_cast<uint32_t>(g.height);
     sequence_.Begin();
+    if (from_bgr) {
+      const uint32_t pixels = w * h;
+      Dispatch(hsv_, (pixels + kHsvWorkgroup - 1) / kHsvWorkgroup, &pixels, sizeof(pixels));
+      sequence_.Barrier();
+    }
     for (int l = 0; l < g.levels; ++l) {
       const int child = std::max(l - 1, 0);
       const ReducePush push{w, h, static_cast<uint32_t>(l), static_cast<uint32_t>(g.side(l)),
@@ -194,6 +224,18 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     sequence_.Dispatch(kernel, gx, std::max(gy, 1u), 1, push, bytes);
   }
 
+  // Uploads a BGR image, packing it first when it is a view into a larger image.
+  void UploadBgr(const cv::Mat& bgr) {
+    const size_t row_bytes = static_cast<size_t>(bgr.cols) * 3;
+    if (bgr.isContinuous()) {
+      bgr_->Upload(bgr.data, row_bytes * bgr.rows);
+      return;
+    }
+    packed_.resize(row_bytes * bgr.rows);
+    for (int y = 0; y < bgr.rows; ++y) std::memcpy(packed_.data() + y * row_bytes, bgr.ptr(y), row_bytes);
+    bgr_->Upload(packed_.data(), packed_.size());
+  }
+
   // Uploads an HSV image, packing it first when it is a view into a larger image.
   void Upload(const cv::Mat& image, gpu::Buffer* buffer) {
     const size_t row_bytes = static_cast<size_t>(image.cols) * 3 * sizeof(float);
@@ -211,12 +253,12 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
   FloatParams params_;
   int levels_;
   uint32_t scan_workgroup_;
-  gpu::Kernel reduce_, mark_, scan_, emit_;
+  gpu::Kernel reduce_, mark_, scan_, emit_, hsv_;
   gpu::Sequence sequence_;
-  std::unique_ptr<gpu::Buffer> input_, background_, stats_, homogeneous_, levels_table_, colour_,
+  std::unique_ptr<gpu::Buffer> bgr_, input_, background_, stats_, homogeneous_, levels_table_, colour_,
       keep_, local_offset_, block_sums_, count_, gaussians_;
   int width_ = 0, height_ = 0;
-  bool use_bg_ = false;
+  bool use_bg_ = false, from_bgr_ = false;
   std::vector<uint8_t> packed_;
 };
 

@@ -99,6 +99,12 @@ void SogTracker::SetImages(const FrameSet& frame) {
                   " but the rig says " + std::to_string(cam.width) + "x" + std::to_string(cam.height));
     }
     auto t0 = std::chrono::steady_clock::now();
+    if (backend_ == Backend::kVulkan) {
+      // One submission per camera: the HSV image stays on the device (image_sog_ms covers both).
+      quadtree_->BuildFromBgr(frame.rgb[c], background_hsv_[c], &sog);
+      times_.image_sog_ms += MsSince(t0);
+      continue;
+    }
     hsv_->Convert(frame.rgb[c], &hsv_scratch_);
     times_.hsv_ms += MsSince(t0);
     t0 = std::chrono::steady_clock::now();

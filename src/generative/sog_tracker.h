@@ -49,7 +49,8 @@ struct OptimiseStart {
   SogEnergy energy;          // ε and dε/dΘ at ClampToLimits(pose) on the current images
 };
 
-// Milliseconds of the last SetImages / Optimise call per stage.
+// Milliseconds of the last SetImages / Optimise call per stage. On Vulkan the HSV conversion
+// runs in the quadtree's submission and is part of image_sog_ms (hsv_ms stays 0).
 struct SogStageTimes {
   double hsv_ms = 0, image_sog_ms = 0, optimise_ms = 0;
 };

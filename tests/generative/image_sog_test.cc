@@ -204,6 +204,8 @@ TEST(CpuQuadtree, RejectsBadInputAndOptions) {
   EXPECT_THROW(cpu->Build(cv::Mat(), cv::Mat(), &out), Error);
   EXPECT_THROW(cpu->Build(cv::Mat(4, 4, CV_8UC3), cv::Mat(), &out), Error);
   EXPECT_THROW(cpu->Build(Uniform(4, 4, 0, 0, 0), Uniform(5, 4, 0, 0, 0), &out), Error);
+  EXPECT_THROW(cpu->BuildFromBgr(Uniform(4, 4, 0, 0, 0), cv::Mat(), &out), Error);  // not BGR8
+  EXPECT_THROW(cpu->BuildFromBgr(cv::Mat(4, 4, CV_8UC3), Uniform(5, 4, 0, 0, 0), &out), Error);
   QuadtreeOptions o;
   o.root_size = 100;
   EXPECT_THROW(MakeCpuQuadtreeBuilder(o), Error);
@@ -354,12 +356,104 @@ TEST_F(VulkanQuadtreeTest, NonContinuousViews) {
   ExpectSame(x, y, "view");
 }
 
+// Random BGR blocks over a random base, with noise on top: images with leaves of every size.
+cv::Mat RandomBgr(int w, int h, std::mt19937& rng) {
+  std::uniform_int_distribution<int> byte(0, 255);
+  cv::Mat bgr(h, w, CV_8UC3, cv::Scalar(byte(rng), byte(rng), byte(rng)));
+  const int count = 1 + byte(rng) % 30;
+  for (int k = 0; k < count; ++k) {
+    const int bw = 1 + byte(rng) * w / 512, bh = 1 + byte(rng) * h / 512;
+    const int x = byte(rng) * (w - bw) / 255, y = byte(rng) * (h - bh) / 255;
+    bgr(cv::Rect(x, y, bw, bh)).setTo(cv::Scalar(byte(rng), byte(rng), byte(rng)));
+  }
+  cv::Mat noise(h, w, CV_8UC3);
+  cv::randu(noise, 0, 4);
+  return bgr + noise;
+}
+
+// BuildFromBgr: the device's HSV conversion feeding the quadtree in one submission gives the
+// CPU reference's leaves (HSV on the CPU, then the CPU quadtree), and bit for bit what the two
+// Vulkan steps give (VulkanHsvConverter, download, Build). Calls of Build and BuildFromBgr
+// alternate on one builder, so its re-recording between the two inputs is exercised too.
+TEST_F(VulkanQuadtreeTest, FromBgrMatchesCpuAndTheTwoVulkanSteps) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  std::mt19937 rng(29);
+  QuadtreeOptions small;
+  small.root_size = 32;
+  small.min_size = 1;
+  VulkanHsvConverter hsv(*ctx);
+  int compared = 0;
+  for (const QuadtreeOptions& o : {QuadtreeOptions(), small}) {
+    auto cpu = MakeCpuQuadtreeBuilder(o);
+    auto gpu = MakeVulkanQuadtreeBuilder(*ctx, o);
+    for (const cv::Size& size : std::vector<cv::Size>{{320, 240}, {317, 239}, {1, 1}, {33, 65}, {2, 1}}) {
+      for (int b = 0; b < 2; ++b) {
+        const cv::Mat bgr = RandomBgr(size.width, size.height, rng);
+        cv::Mat background;
+        if (b == 1) hsv.Convert(RandomBgr(size.width, size.height, rng), &background);
+        const std::string what = std::to_string(size.width) + "x" + std::to_string(size.height) + " bg " +
+                                 std::to_string(b) + " root " + std::to_string(o.root_size);
+        ImageSoG reference, fused, two_steps;
+        cpu->BuildFromBgr(bgr, background, &reference);
+        gpu->BuildFromBgr(bgr, background, &fused);
+        ExpectSame(reference, fused, what);
+        cv::Mat image;
+        hsv.Convert(bgr, &image);
+        gpu->Build(image, background, &two_steps);
+        ASSERT_EQ(two_steps.gaussians.size(), fused.gaussians.size()) << what;
+        EXPECT_TRUE(fused.gaussians.empty() ||
+                    std::memcmp(fused.gaussians.data(), two_steps.gaussians.data(),
+                                fused.gaussians.size() * sizeof(ImageGaussian)) == 0)
+            << what;
+        compared += static_cast<int>(reference.gaussians.size());
+      }
+    }
+  }
+  EXPECT_GT(compared, 10000);
+}
+
+// The tracker's case: the default rig's cameras over their backgrounds, and a view into a larger
+// image (packed before upload).
+TEST_F(VulkanQuadtreeTest, FromBgrMatchesCpuOnARenderedHandAndOnAView) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  const HandModel model = DefaultHandModel();
+  const Renderer renderer(model, DefaultRig(), RenderOptions(), 3);
+  const RenderedFrame frame = renderer.Render(PalmTowardDepthCamera(model), 0);
+  CpuHsvConverter hsv;
+  auto cpu = MakeCpuQuadtreeBuilder(QuadtreeOptions());
+  auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
+  int cameras = 0;
+  for (size_t c = 0; c < frame.rgb.size(); ++c) {
+    if (frame.rgb[c].empty()) continue;  // the depth camera
+    cv::Mat background;
+    hsv.Convert(renderer.Background(static_cast<int>(c)), &background);
+    ImageSoG x, y;
+    cpu->BuildFromBgr(frame.rgb[c], background, &x);
+    gpu->BuildFromBgr(frame.rgb[c], background, &y);
+    EXPECT_GT(x.gaussians.size(), 100u);
+    ExpectSame(x, y, "camera " + std::to_string(c));
+    ++cameras;
+  }
+  EXPECT_EQ(cameras, 5);
+  std::mt19937 rng(5);
+  const cv::Mat big = RandomBgr(200, 150, rng);
+  const cv::Mat view = big(cv::Rect(7, 9, 101, 77));
+  ASSERT_FALSE(view.isContinuous());
+  ImageSoG x, y;
+  cpu->BuildFromBgr(view, cv::Mat(), &x);
+  gpu->BuildFromBgr(view, cv::Mat(), &y);
+  ExpectSame(x, y, "view");
+}
+
 TEST_F(VulkanQuadtreeTest, RejectsBadInputAndOptions) {
   HANDTRACK_VULKAN_CONTEXT(ctx, false);
   auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
   ImageSoG out;
   EXPECT_THROW(gpu->Build(cv::Mat(4, 4, CV_8UC3), cv::Mat(), &out), Error);
   EXPECT_THROW(gpu->Build(Uniform(4, 4, 0, 0, 0), cv::Mat(4, 4, CV_8UC3), &out), Error);
+  EXPECT_THROW(gpu->BuildFromBgr(Uniform(4, 4, 0, 0, 0), cv::Mat(), &out), Error);  // not BGR8
+  EXPECT_THROW(gpu->BuildFromBgr(cv::Mat(), cv::Mat(), &out), Error);
+  EXPECT_THROW(gpu->BuildFromBgr(cv::Mat(4, 4, CV_8UC3), Uniform(5, 4, 0, 0, 0), &out), Error);  // size
   QuadtreeOptions o;
   o.root_size = 48;
   EXPECT_THROW(MakeVulkanQuadtreeBuilder(*ctx, o), Error);
