@@ -14,21 +14,11 @@ layout(std430, binding = 1) writeonly buffer Hsv { float hsv[]; };
 
 layout(push_constant) uniform Push { uint pixel_count; } push;
 
-float ByteAt(uint byte_index) {
-  const uint word = bgr_words[byte_index >> 2u];
-  return float((word >> (8u * (byte_index & 3u))) & 0xffu);
-}
-
-void main() {
-  // Large images are dispatched as a 2D grid of workgroups (maxComputeWorkGroupCount[0] can be
-  // as low as 65535); the pixel index runs row-major over that grid.
-  const uint i = gl_GlobalInvocationID.y * (gl_NumWorkGroups.x * gl_WorkGroupSize.x) +
-                 gl_GlobalInvocationID.x;
-  if (i >= push.pixel_count) return;
-  const float b = ByteAt(3u * i) / 255.0;
-  const float g = ByteAt(3u * i + 1u) / 255.0;
-  const float r = ByteAt(3u * i + 2u) / 255.0;
-
+// One pixel's HSV from its bytes.
+vec3 PixelHsv(float b, float g, float r) {
+  b /= 255.0;
+  g /= 255.0;
+  r /= 255.0;
   const float maxc = max(r, max(g, b));
   const float minc = min(r, min(g, b));
   const float delta = maxc - minc;
@@ -47,7 +37,31 @@ void main() {
     if (h < 0.0) h += 1.0;
     if (h >= 1.0) h -= 1.0;
   }
-  hsv[3u * i] = h;
-  hsv[3u * i + 1u] = s;
-  hsv[3u * i + 2u] = v;
+  return vec3(h, s, v);
+}
+
+float ByteOf(uvec3 words, uint k) {  // byte k (0..11) of three little-endian words
+  const uint word = k < 4u ? words.x : (k < 8u ? words.y : words.z);
+  return float((word >> (8u * (k & 3u))) & 0xffu);
+}
+
+void main() {
+  // Four pixels per invocation: their twelve bytes are three whole words, read once each (a
+  // byte-by-byte read costs a load per byte on CPU drivers). Large images are dispatched as a 2D
+  // grid of workgroups (maxComputeWorkGroupCount[0] can be as low as 65535); the quad index runs
+  // row-major over that grid.
+  const uint q = gl_GlobalInvocationID.y * (gl_NumWorkGroups.x * gl_WorkGroupSize.x) + gl_GlobalInvocationID.x;
+  const uint first = 4u * q;
+  if (first >= push.pixel_count) return;
+  const uint pixels = min(4u, push.pixel_count - first);
+  const uint word_count = (3u * push.pixel_count + 3u) / 4u;  // the words the input has
+  const uint w0 = 3u * q;
+  const uvec3 words = uvec3(bgr_words[w0], w0 + 1u < word_count ? bgr_words[w0 + 1u] : 0u,
+                            w0 + 2u < word_count ? bgr_words[w0 + 2u] : 0u);
+  for (uint p = 0u; p < pixels; ++p) {
+    const vec3 hsv_pixel = PixelHsv(ByteOf(words, 3u * p), ByteOf(words, 3u * p + 1u), ByteOf(words, 3u * p + 2u));
+    hsv[3u * (first + p)] = hsv_pixel.x;
+    hsv[3u * (first + p) + 1u] = hsv_pixel.y;
+    hsv[3u * (first + p) + 2u] = hsv_pixel.z;
+  }
 }

@@ -100,7 +100,8 @@ void VulkanHsvConverter::Prepare(int pixel_count) {
   res_->output = std::make_unique<gpu::Buffer>(context_, out_bytes, gpu::BufferUse::kDownload);
   res_->kernel.Bind({res_->input.get(), res_->output.get()});
   const uint32_t count = static_cast<uint32_t>(pixel_count);
-  const uint32_t groups = (count + kWorkgroupSize - 1) / kWorkgroupSize;
+  const uint32_t quads = (count + 3) / 4;  // hsv_from_bgr.comp converts four pixels per invocation
+  const uint32_t groups = (quads + kWorkgroupSize - 1) / kWorkgroupSize;
   const uint32_t groups_x = std::min(groups, limits.maxComputeWorkGroupCount[0]);
   const uint32_t groups_y = (groups + groups_x - 1) / groups_x;
   res_->sequence.Begin();

@@ -186,7 +186,8 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     sequence_.Begin();
     if (from_bgr) {
       const uint32_t pixels = w * h;
-      Dispatch(hsv_, (pixels + kHsvWorkgroup - 1) / kHsvWorkgroup, &pixels, sizeof(pixels));
+      const uint32_t quads = (pixels + 3) / 4;  // four pixels per invocation
+      Dispatch(hsv_, (quads + kHsvWorkgroup - 1) / kHsvWorkgroup, &pixels, sizeof(pixels));
       sequence_.Barrier();
     }
     for (int l = 0; l < g.levels; ++l) {
