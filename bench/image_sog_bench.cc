@@ -47,22 +47,22 @@ void Report(benchmark::State& state, size_t leaves, size_t cameras) {
   state.counters["cameras"] = static_cast<double>(cameras);
 }
 
-// range(0): 1 = HSV conversion + quadtree from the BGR image (BuildFromBgr: on Vulkan one
-// submission per camera, as the tracker runs it), 0 = quadtree alone (HSV converted outside the
-// loop).
+// range(0): 1 = HSV conversion + quadtree from the BGR images (BuildFromBgr of all five: on
+// Vulkan one submission for the frame, as the tracker runs it), 0 = quadtree alone, one Build per
+// camera (HSV converted outside the loop).
 void RunStage(benchmark::State& state, HsvConverter& hsv, QuadtreeBuilder& quadtree) {
   const Frame& frame = RenderedFrame5();
   const bool with_hsv = state.range(0) != 0;
   std::vector<cv::Mat> images(frame.bgr.size());
   for (size_t c = 0; c < images.size(); ++c) hsv.Convert(frame.bgr[c], &images[c]);
   std::vector<ImageSoG> sogs(images.size());
+  std::vector<QuadtreeImage> batch;
+  for (size_t c = 0; c < images.size(); ++c) batch.push_back({&frame.bgr[c], &frame.background_hsv[c], &sogs[c]});
   for (auto _ : state) {
-    for (size_t c = 0; c < images.size(); ++c) {
-      if (with_hsv) {
-        quadtree.BuildFromBgr(frame.bgr[c], frame.background_hsv[c], &sogs[c]);
-      } else {
-        quadtree.Build(images[c], frame.background_hsv[c], &sogs[c]);
-      }
+    if (with_hsv) {
+      quadtree.BuildFromBgr(batch);
+    } else {
+      for (size_t c = 0; c < images.size(); ++c) quadtree.Build(images[c], frame.background_hsv[c], &sogs[c]);
     }
     benchmark::DoNotOptimize(sogs.data());
   }

@@ -54,6 +54,14 @@ struct QuadtreeOptions {
 // is neither empty nor CV_32FC3 of the same size; the factories throw on invalid options
 // (root_size or min_size not a power of two, min_size > root_size, max_hsv_spread < 0,
 // sigma_per_size <= 0, hue_weight < 0).
+// One camera's input to QuadtreeBuilder::BuildFromBgr: its BGR image, its background (HSV or
+// empty) and where its SoG goes.
+struct QuadtreeImage {
+  const cv::Mat* bgr;
+  const cv::Mat* background_hsv;
+  ImageSoG* out;
+};
+
 class QuadtreeBuilder {
  public:
   virtual ~QuadtreeBuilder() = default;
@@ -63,6 +71,12 @@ class QuadtreeBuilder {
   // submission as the quadtree, so the HSV image never crosses to the host (on lavapipe that
   // saves a submit and two copies of it per camera). Throws as CheckBgrImage and Build do.
   virtual void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) = 0;
+  // Several cameras' images at once: each as the call above. The Vulkan builder records them into
+  // one submission (up to eight at a time) with shared barriers; on lavapipe a submission and its
+  // per-level dispatches cost about 1.1 ms whatever the image size, paid once per frame this way.
+  virtual void BuildFromBgr(const std::vector<QuadtreeImage>& images) {
+    for (const QuadtreeImage& image : images) BuildFromBgr(*image.bgr, *image.background_hsv, image.out);
+  }
   virtual Backend backend() const = 0;
 };
 

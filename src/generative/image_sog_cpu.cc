@@ -261,6 +261,7 @@ class CpuQuadtreeBuilder final : public QuadtreeBuilder {
     for (int level = g.top(); level >= 0; --level) EmitLevel(g, level, use_bg, out);
   }
 
+  using QuadtreeBuilder::BuildFromBgr;
   void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) override {
     hsv_.Convert(bgr, &hsv_image_);
     Build(hsv_image_, background_hsv, out);

@@ -57,6 +57,9 @@ uint32_t ScanWorkgroup(const gpu::Context& ctx) {
   return std::min({256u, limits.maxComputeWorkGroupSize[0], limits.maxComputeWorkGroupInvocations});
 }
 
+// Images per submission: each has its own buffers and its own descriptor set of every kernel.
+constexpr uint32_t kMaxBatch = 8;
+
 class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
  public:
   VulkanQuadtreeBuilder(gpu::Context& context, const QuadtreeOptions& options)
@@ -66,15 +69,17 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
         levels_(Geometry(1, 1, options).levels),
         scan_workgroup_(ScanWorkgroup(context)),
         reduce_(context, {"quadtree_reduce", shaders::quadtree_reduce_spv, 4, sizeof(ReducePush),
-                          {kReduceWorkgroup}}),
+                          {kReduceWorkgroup}, kMaxBatch}),
         mark_(context, {"quadtree_mark", shaders::quadtree_mark_spv, 7, sizeof(MarkPush),
-                        {scan_workgroup_}}),
+                        {scan_workgroup_}, kMaxBatch}),
         scan_(context, {"quadtree_scan_blocks", shaders::quadtree_scan_blocks_spv, 2,
-                        sizeof(ScanPush), {scan_workgroup_}}),
+                        sizeof(ScanPush), {scan_workgroup_}, kMaxBatch}),
         emit_(context, {"quadtree_emit", shaders::quadtree_emit_spv, 6, sizeof(EmitPush),
-                        {scan_workgroup_}}),
-        hsv_(context, {"hsv_from_bgr", shaders::hsv_from_bgr_spv, 2, sizeof(uint32_t), {kHsvWorkgroup}}),
-        sequence_(context, static_cast<uint32_t>(levels_) + 4) {
+                        {scan_workgroup_}, kMaxBatch}),
+        hsv_(context, {"hsv_from_bgr", shaders::hsv_from_bgr_spv, 2, sizeof(uint32_t), {kHsvWorkgroup},
+                       kMaxBatch}),
+        slots_(kMaxBatch),
+        sequence_(context, kMaxBatch * (static_cast<uint32_t>(levels_) + 4)) {
     // Warm-up: lavapipe compiles each pipeline at its first dispatch (100+ ms); pay it here, with
     // the background path on, not in the first tracked frame.
     cv::Mat tiny(2, 2, CV_32FC3, cv::Scalar(0.5, 0.5, 0.5)), bg(2, 2, CV_32FC3, cv::Scalar(0, 0, 0));
@@ -85,50 +90,90 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
 
   void Build(const cv::Mat& hsv, const cv::Mat& background_hsv, ImageSoG* out) override {
     quadtree::CheckImages(hsv, background_hsv, "quadtree (Vulkan)");
-    const bool use_bg = quadtree::UsesBackground(background_hsv, options_);
-    Prepare(hsv.cols, hsv.rows, use_bg, /*from_bgr=*/false);
-    Upload(hsv, input_.get());
-    if (use_bg) Upload(background_hsv, background_.get());
-    Run(hsv.cols, hsv.rows, out);
+    Job job{&hsv, &background_hsv, out, /*from_bgr=*/false};
+    RunBatch(&job, 1);
   }
 
   void BuildFromBgr(const cv::Mat& bgr, const cv::Mat& background_hsv, ImageSoG* out) override {
-    CheckBgrImage(bgr, "quadtree (Vulkan)");
-    quadtree::CheckBackground(background_hsv, bgr.size(), "quadtree (Vulkan)");
-    const bool use_bg = quadtree::UsesBackground(background_hsv, options_);
-    Prepare(bgr.cols, bgr.rows, use_bg, /*from_bgr=*/true);
-    UploadBgr(bgr);
-    if (use_bg) Upload(background_hsv, background_.get());
-    Run(bgr.cols, bgr.rows, out);
+    const QuadtreeImage image{&bgr, &background_hsv, out};
+    BuildFromBgr(std::vector<QuadtreeImage>{image});
+  }
+
+  void BuildFromBgr(const std::vector<QuadtreeImage>& images) override {
+    std::vector<Job> jobs;
+    for (const QuadtreeImage& image : images) {
+      CheckBgrImage(*image.bgr, "quadtree (Vulkan)");
+      quadtree::CheckBackground(*image.background_hsv, image.bgr->size(), "quadtree (Vulkan)");
+      jobs.push_back({image.bgr, image.background_hsv, image.out, /*from_bgr=*/true});
+    }
+    for (size_t first = 0; first < jobs.size(); first += kMaxBatch) {
+      RunBatch(jobs.data() + first, std::min<size_t>(kMaxBatch, jobs.size() - first));
+    }
   }
 
   Backend backend() const override { return Backend::kVulkan; }
 
  private:
-  // Runs the recorded commands and reads the leaves back.
-  void Run(int width, int height, ImageSoG* out) {
+  // One image of a submission: its input (HSV, or BGR converted on the device) and background.
+  struct Job {
+    const cv::Mat* image;
+    const cv::Mat* background_hsv;
+    ImageSoG* out;
+    bool from_bgr;
+  };
+  // One image's buffers, bound to descriptor set `index` of every kernel.
+  struct Slot {
+    int width = 0, height = 0;
+    std::unique_ptr<gpu::Buffer> bgr, input, background, stats, homogeneous, levels_table, colour, keep,
+        local_offset, block_sums, count, gaussians;
+  };
+  // What the recorded command buffer does, per image: size, background on/off, input kind.
+  struct Recorded {
+    int width, height;
+    bool use_bg, from_bgr;
+    bool operator==(const Recorded&) const = default;
+  };
+
+  // Uploads the images, runs one submission for all of them and reads their leaves back.
+  void RunBatch(const Job* jobs, size_t n) {
+    std::vector<Recorded> wanted;
+    for (size_t k = 0; k < n; ++k) {
+      const cv::Mat& image = *jobs[k].image;
+      Prepare(static_cast<uint32_t>(k), image.cols, image.rows);
+      wanted.push_back({image.cols, image.rows, quadtree::UsesBackground(*jobs[k].background_hsv, options_),
+                        jobs[k].from_bgr});
+    }
+    if (wanted != recorded_) Record(wanted);
+    for (size_t k = 0; k < n; ++k) {
+      Slot& slot = slots_[k];
+      if (jobs[k].from_bgr) {
+        UploadBgr(*jobs[k].image, slot.bgr.get());
+      } else {
+        Upload(*jobs[k].image, slot.input.get());
+      }
+      if (wanted[k].use_bg) Upload(*jobs[k].background_hsv, slot.background.get());
+    }
     sequence_.Run();
-    uint32_t count = 0;
-    count_->Download(&count, sizeof(count));
-    out->width = width;
-    out->height = height;
-    out->gaussians.resize(count);
-    static_assert(sizeof(ImageGaussian) == 6 * sizeof(float), "ImageGaussian must be 6 packed floats");
-    if (count > 0) gaussians_->Download(out->gaussians.data(), count * sizeof(ImageGaussian));
+    for (size_t k = 0; k < n; ++k) {
+      Slot& slot = slots_[k];
+      uint32_t count = 0;
+      slot.count->Download(&count, sizeof(count));
+      ImageSoG* out = jobs[k].out;
+      out->width = slot.width;
+      out->height = slot.height;
+      out->gaussians.resize(count);
+      static_assert(sizeof(ImageGaussian) == 6 * sizeof(float), "ImageGaussian must be 6 packed floats");
+      if (count > 0) slot.gaussians->Download(out->gaussians.data(), count * sizeof(ImageGaussian));
+    }
   }
 
-  // Buffers for one image size, and the recorded commands for it, background on/off and the
-  // input (HSV uploaded, or BGR converted on the device).
-  void Prepare(int width, int height, bool use_bg, bool from_bgr) {
-    if (width == width_ && height == height_) {
-      if (use_bg != use_bg_ || from_bgr != from_bgr_) {
-        Record(Geometry(width, height, options_), use_bg, from_bgr);
-        use_bg_ = use_bg;
-        from_bgr_ = from_bgr;
-      }
-      return;
-    }
-    width_ = height_ = 0;  // until fully rebuilt
+  // Slot `index`'s buffers for an image size (kept while the size stays), bound to descriptor set
+  // `index` of every kernel. A new size invalidates the recording.
+  void Prepare(uint32_t index, int width, int height) {
+    Slot& slot = slots_[index];
+    if (width == slot.width && height == slot.height) return;
+    slot.width = slot.height = 0;  // until fully rebuilt
+    recorded_.clear();
     const Geometry g(width, height, options_);
     const auto& limits = ctx_.properties().limits;
     const size_t pixels = static_cast<size_t>(width) * height;
@@ -144,97 +189,115 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     using gpu::Buffer;
     using gpu::BufferUse;
     auto make = [&](size_t bytes, BufferUse use) { return std::make_unique<Buffer>(ctx_, bytes, use); };
-    input_ = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
-    bgr_ = make((pixels * 3 + 3) / 4 * 4, BufferUse::kUpload);  // read as whole uints
-    background_ = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
-    stats_ = make(total * quadtree::kStatCount * sizeof(float), BufferUse::kDevice);
-    homogeneous_ = make(total * sizeof(uint32_t), BufferUse::kDevice);
-    levels_table_ = make(static_cast<size_t>(g.levels) * 4 * sizeof(uint32_t), BufferUse::kUpload);
-    colour_ = make(total * 3 * sizeof(float), BufferUse::kDevice);
-    keep_ = make(total * sizeof(uint32_t), BufferUse::kDevice);
-    local_offset_ = make(total * sizeof(uint32_t), BufferUse::kDevice);
-    block_sums_ = make(blocks * sizeof(uint32_t), BufferUse::kDevice);
-    count_ = make(sizeof(uint32_t), BufferUse::kDownload);
+    slot.input = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
+    slot.bgr = make((pixels * 3 + 3) / 4 * 4, BufferUse::kUpload);  // read as whole uints
+    slot.background = make(pixels * 3 * sizeof(float), BufferUse::kUpload);
+    slot.stats = make(total * quadtree::kStatCount * sizeof(float), BufferUse::kDevice);
+    slot.homogeneous = make(total * sizeof(uint32_t), BufferUse::kDevice);
+    slot.levels_table = make(static_cast<size_t>(g.levels) * 4 * sizeof(uint32_t), BufferUse::kUpload);
+    slot.colour = make(total * 3 * sizeof(float), BufferUse::kDevice);
+    slot.keep = make(total * sizeof(uint32_t), BufferUse::kDevice);
+    slot.local_offset = make(total * sizeof(uint32_t), BufferUse::kDevice);
+    slot.block_sums = make(blocks * sizeof(uint32_t), BufferUse::kDevice);
+    slot.count = make(sizeof(uint32_t), BufferUse::kDownload);
     // Leaves are disjoint, so there are at most as many as finest squares.
-    gaussians_ = make(static_cast<size_t>(g.grid_w[0]) * g.grid_h[0] * sizeof(ImageGaussian),
-                      BufferUse::kDownload);
+    slot.gaussians = make(static_cast<size_t>(g.grid_w[0]) * g.grid_h[0] * sizeof(ImageGaussian),
+                          BufferUse::kDownload);
 
     std::vector<uint32_t> table;
     for (int l = 0; l < g.levels; ++l) {
       table.insert(table.end(), {static_cast<uint32_t>(g.grid_w[l]), static_cast<uint32_t>(g.grid_h[l]),
                                  static_cast<uint32_t>(g.offset[l]), static_cast<uint32_t>(g.side(l))});
     }
-    levels_table_->Upload(table.data(), table.size() * sizeof(uint32_t));
+    slot.levels_table->Upload(table.data(), table.size() * sizeof(uint32_t));
 
-    hsv_.Bind({bgr_.get(), input_.get()});
-    reduce_.Bind({input_.get(), background_.get(), stats_.get(), homogeneous_.get()});
-    mark_.Bind({stats_.get(), homogeneous_.get(), levels_table_.get(), colour_.get(), keep_.get(),
-                local_offset_.get(), block_sums_.get()});
-    scan_.Bind({block_sums_.get(), count_.get()});
-    emit_.Bind({levels_table_.get(), colour_.get(), keep_.get(), local_offset_.get(),
-                block_sums_.get(), gaussians_.get()});
-    Record(g, use_bg, from_bgr);
-    width_ = width;
-    height_ = height;
-    use_bg_ = use_bg;
-    from_bgr_ = from_bgr;
+    hsv_.Bind(index, {slot.bgr.get(), slot.input.get()});
+    reduce_.Bind(index, {slot.input.get(), slot.background.get(), slot.stats.get(), slot.homogeneous.get()});
+    mark_.Bind(index, {slot.stats.get(), slot.homogeneous.get(), slot.levels_table.get(), slot.colour.get(),
+                       slot.keep.get(), slot.local_offset.get(), slot.block_sums.get()});
+    scan_.Bind(index, {slot.block_sums.get(), slot.count.get()});
+    emit_.Bind(index, {slot.levels_table.get(), slot.colour.get(), slot.keep.get(), slot.local_offset.get(),
+                       slot.block_sums.get(), slot.gaussians.get()});
+    slot.width = width;
+    slot.height = height;
   }
 
-  void Record(const Geometry& g, bool use_bg, bool from_bgr) {
-    const uint32_t blocks = static_cast<uint32_t>((g.total + scan_workgroup_ - 1) / scan_workgroup_);
-    const uint32_t w = static_cast<uint32_t>(g.width), h = static_cast<uint32_t>(g.height);
+  // Every image's chain in one command buffer, stage by stage: the dispatches of one stage for
+  // all images, then one barrier, so that the images share the barriers as well as the submit.
+  void Record(const std::vector<Recorded>& images) {
+    std::vector<Geometry> g;
+    for (const Recorded& r : images) g.emplace_back(r.width, r.height, options_);
+    auto blocks = [&](size_t k) { return static_cast<uint32_t>((g[k].total + scan_workgroup_ - 1) / scan_workgroup_); };
+    const uint32_t n = static_cast<uint32_t>(images.size());
     sequence_.Begin();
-    if (from_bgr) {
-      const uint32_t pixels = w * h;
+    bool any_bgr = false;
+    for (uint32_t k = 0; k < n; ++k) {
+      if (!images[k].from_bgr) continue;
+      const uint32_t pixels = static_cast<uint32_t>(images[k].width) * static_cast<uint32_t>(images[k].height);
       const uint32_t quads = (pixels + 3) / 4;  // four pixels per invocation
-      Dispatch(hsv_, (quads + kHsvWorkgroup - 1) / kHsvWorkgroup, &pixels, sizeof(pixels));
+      Dispatch(hsv_, k, (quads + kHsvWorkgroup - 1) / kHsvWorkgroup, &pixels, sizeof(pixels));
+      any_bgr = true;
+    }
+    if (any_bgr) sequence_.Barrier();
+    for (int l = 0; l < levels_; ++l) {
+      for (uint32_t k = 0; k < n; ++k) {
+        const Geometry& q = g[k];
+        const int child = std::max(l - 1, 0);
+        const ReducePush push{static_cast<uint32_t>(q.width), static_cast<uint32_t>(q.height), static_cast<uint32_t>(l),
+                              static_cast<uint32_t>(q.side(l)), static_cast<uint32_t>(q.grid_w[l]),
+                              static_cast<uint32_t>(q.grid_h[l]), static_cast<uint32_t>(q.offset[l]),
+                              static_cast<uint32_t>(q.grid_w[child]), static_cast<uint32_t>(q.grid_h[child]),
+                              static_cast<uint32_t>(q.offset[child]), images[k].use_bg ? 1u : 0u, params_.spread2,
+                              params_.hue_r2_min};
+        const uint32_t squares = static_cast<uint32_t>(q.grid_w[l] * q.grid_h[l]);
+        Dispatch(reduce_, k, (squares + kReduceWorkgroup - 1) / kReduceWorkgroup, &push, sizeof(push));
+      }
       sequence_.Barrier();
     }
-    for (int l = 0; l < g.levels; ++l) {
-      const int child = std::max(l - 1, 0);
-      const ReducePush push{w, h, static_cast<uint32_t>(l), static_cast<uint32_t>(g.side(l)),
-                            static_cast<uint32_t>(g.grid_w[l]), static_cast<uint32_t>(g.grid_h[l]),
-                            static_cast<uint32_t>(g.offset[l]), static_cast<uint32_t>(g.grid_w[child]),
-                            static_cast<uint32_t>(g.grid_h[child]), static_cast<uint32_t>(g.offset[child]),
-                            use_bg ? 1u : 0u, params_.spread2, params_.hue_r2_min};
-      const uint32_t squares = static_cast<uint32_t>(g.grid_w[l] * g.grid_h[l]);
-      Dispatch(reduce_, (squares + kReduceWorkgroup - 1) / kReduceWorkgroup, &push, sizeof(push));
-      sequence_.Barrier();
+    for (uint32_t k = 0; k < n; ++k) {
+      const MarkPush mark{static_cast<uint32_t>(g[k].total), static_cast<uint32_t>(g[k].levels),
+                          static_cast<uint32_t>(g[k].width), static_cast<uint32_t>(g[k].height),
+                          images[k].use_bg ? 1u : 0u, params_.hue_weight, params_.background2};
+      Dispatch(mark_, k, blocks(k), &mark, sizeof(mark));
     }
-    const uint32_t total = static_cast<uint32_t>(g.total), level_count = static_cast<uint32_t>(g.levels);
-    const MarkPush mark{total, level_count, w, h, use_bg ? 1u : 0u, params_.hue_weight, params_.background2};
-    Dispatch(mark_, blocks, &mark, sizeof(mark));
     sequence_.Barrier();
-    const ScanPush scan{blocks};
-    sequence_.Dispatch(scan_, 1, 1, 1, &scan, sizeof(scan));
+    for (uint32_t k = 0; k < n; ++k) {
+      const ScanPush scan{blocks(k)};
+      sequence_.Dispatch(scan_, 1, 1, 1, &scan, sizeof(scan), k);
+    }
     sequence_.Barrier();
-    const EmitPush emit{total, level_count, w, h, params_.sigma_per_size};
-    Dispatch(emit_, blocks, &emit, sizeof(emit));
+    for (uint32_t k = 0; k < n; ++k) {
+      const EmitPush emit{static_cast<uint32_t>(g[k].total), static_cast<uint32_t>(g[k].levels),
+                          static_cast<uint32_t>(g[k].width), static_cast<uint32_t>(g[k].height),
+                          params_.sigma_per_size};
+      Dispatch(emit_, k, blocks(k), &emit, sizeof(emit));
+    }
     sequence_.End();
+    recorded_ = images;
   }
 
   // `groups` workgroups as a 2D grid (maxComputeWorkGroupCount[0] may be as low as 65535); the
   // shaders linearise the grid row-major.
-  void Dispatch(const gpu::Kernel& kernel, uint32_t groups, const void* push, uint32_t bytes) {
+  void Dispatch(const gpu::Kernel& kernel, uint32_t set, uint32_t groups, const void* push, uint32_t bytes) {
     const auto& limits = ctx_.properties().limits;
     const uint32_t gx = std::max(1u, std::min(groups, limits.maxComputeWorkGroupCount[0]));
     const uint32_t gy = (groups + gx - 1) / gx;
     if (gy > limits.maxComputeWorkGroupCount[1]) {
       throw Error("quadtree (Vulkan): image too large for this device's workgroup count limits");
     }
-    sequence_.Dispatch(kernel, gx, std::max(gy, 1u), 1, push, bytes);
+    sequence_.Dispatch(kernel, gx, std::max(gy, 1u), 1, push, bytes, set);
   }
 
   // Uploads a BGR image, packing it first when it is a view into a larger image.
-  void UploadBgr(const cv::Mat& bgr) {
+  void UploadBgr(const cv::Mat& bgr, gpu::Buffer* buffer) {
     const size_t row_bytes = static_cast<size_t>(bgr.cols) * 3;
     if (bgr.isContinuous()) {
-      bgr_->Upload(bgr.data, row_bytes * bgr.rows);
+      buffer->Upload(bgr.data, row_bytes * bgr.rows);
       return;
     }
     packed_.resize(row_bytes * bgr.rows);
     for (int y = 0; y < bgr.rows; ++y) std::memcpy(packed_.data() + y * row_bytes, bgr.ptr(y), row_bytes);
-    bgr_->Upload(packed_.data(), packed_.size());
+    buffer->Upload(packed_.data(), packed_.size());
   }
 
   // Uploads an HSV image, packing it first when it is a view into a larger image.
@@ -255,11 +318,9 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
   int levels_;
   uint32_t scan_workgroup_;
   gpu::Kernel reduce_, mark_, scan_, emit_, hsv_;
+  std::vector<Slot> slots_;
   gpu::Sequence sequence_;
-  std::unique_ptr<gpu::Buffer> bgr_, input_, background_, stats_, homogeneous_, levels_table_, colour_,
-      keep_, local_offset_, block_sums_, count_, gaussians_;
-  int width_ = 0, height_ = 0;
-  bool use_bg_ = false, from_bgr_ = false;
+  std::vector<Recorded> recorded_;  // empty: nothing valid recorded
   std::vector<uint8_t> packed_;
 };
 

@@ -84,6 +84,7 @@ void SogTracker::SetBackgrounds(const std::vector<cv::Mat>& bgr) {
 
 void SogTracker::SetImages(const FrameSet& frame) {
   times_ = SogStageTimes{};
+  std::vector<QuadtreeImage> batch;  // Vulkan: every present camera in one submission
   for (size_t c = 0; c < cameras_.size(); ++c) {
     ImageSoG& sog = image_sogs_[c];
     const bool present = c < frame.rgb.size() && !frame.rgb[c].empty() &&
@@ -98,17 +99,21 @@ void SogTracker::SetImages(const FrameSet& frame) {
                   std::to_string(frame.rgb[c].cols) + "x" + std::to_string(frame.rgb[c].rows) +
                   " but the rig says " + std::to_string(cam.width) + "x" + std::to_string(cam.height));
     }
-    auto t0 = std::chrono::steady_clock::now();
     if (backend_ == Backend::kVulkan) {
-      // One submission per camera: the HSV image stays on the device (image_sog_ms covers both).
-      quadtree_->BuildFromBgr(frame.rgb[c], background_hsv_[c], &sog);
-      times_.image_sog_ms += MsSince(t0);
+      batch.push_back({&frame.rgb[c], &background_hsv_[c], &sog});
       continue;
     }
+    auto t0 = std::chrono::steady_clock::now();
     hsv_->Convert(frame.rgb[c], &hsv_scratch_);
     times_.hsv_ms += MsSince(t0);
     t0 = std::chrono::steady_clock::now();
     quadtree_->Build(hsv_scratch_, background_hsv_[c], &sog);
+    times_.image_sog_ms += MsSince(t0);
+  }
+  if (!batch.empty()) {
+    // The HSV images stay on the device; image_sog_ms covers the conversion too.
+    const auto t0 = std::chrono::steady_clock::now();
+    quadtree_->BuildFromBgr(batch);
     times_.image_sog_ms += MsSince(t0);
   }
 }

@@ -50,7 +50,8 @@ struct OptimiseStart {
 };
 
 // Milliseconds of the last SetImages / Optimise call per stage. On Vulkan the HSV conversion
-// runs in the quadtree's submission and is part of image_sog_ms (hsv_ms stays 0).
+// runs in the quadtrees' submission (one for all cameras) and is part of image_sog_ms (hsv_ms
+// stays 0).
 struct SogStageTimes {
   double hsv_ms = 0, image_sog_ms = 0, optimise_ms = 0;
 };

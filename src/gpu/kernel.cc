@@ -1,5 +1,6 @@
 #include "gpu/kernel.h"
 
+#include <algorithm>
 #include <string>
 
 #include "gpu/buffer.h"
@@ -64,19 +65,22 @@ Kernel::Kernel(Context& context, const KernelSpec& spec)
           ("vkCreateComputePipelines(" + spec.name + ")").c_str());
 
     if (buffer_count_ > 0) {
-      VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffer_count_};
+      const uint32_t count = std::max(1u, spec.descriptor_sets);
+      VkDescriptorPoolSize size{VK_DESCRIPTOR_TYPE_STORAGE_BUFFER, buffer_count_ * count};
       VkDescriptorPoolCreateInfo pool{};
       pool.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_POOL_CREATE_INFO;
-      pool.maxSets = 1;
+      pool.maxSets = count;
       pool.poolSizeCount = 1;
       pool.pPoolSizes = &size;
       Check(vk.vkCreateDescriptorPool(dev, &pool, nullptr, &pool_), "vkCreateDescriptorPool");
+      const std::vector<VkDescriptorSetLayout> layouts(count, set_layout_);
       VkDescriptorSetAllocateInfo alloc{};
       alloc.sType = VK_STRUCTURE_TYPE_DESCRIPTOR_SET_ALLOCATE_INFO;
       alloc.descriptorPool = pool_;
-      alloc.descriptorSetCount = 1;
-      alloc.pSetLayouts = &set_layout_;
-      Check(vk.vkAllocateDescriptorSets(dev, &alloc, &set_), "vkAllocateDescriptorSets");
+      alloc.descriptorSetCount = count;
+      alloc.pSetLayouts = layouts.data();
+      sets_.resize(count);
+      Check(vk.vkAllocateDescriptorSets(dev, &alloc, sets_.data()), "vkAllocateDescriptorSets");
     }
   } catch (...) {
     Release();
@@ -101,7 +105,11 @@ void Kernel::Release() {
   module_ = VK_NULL_HANDLE;
 }
 
-void Kernel::Bind(std::initializer_list<const Buffer*> buffers) {
+void Kernel::Bind(uint32_t set, std::initializer_list<const Buffer*> buffers) {
+  if (set >= sets_.size() && !(set == 0 && buffer_count_ == 0)) {
+    throw Error("Vulkan: kernel " + spec_name_ + " has " + std::to_string(sets_.size()) +
+                " descriptor sets, not set " + std::to_string(set));
+  }
   if (buffers.size() != buffer_count_) {
     throw Error("Vulkan: kernel " + spec_name_ + " takes " + std::to_string(buffer_count_) +
                 " buffers, got " + std::to_string(buffers.size()));
@@ -114,7 +122,7 @@ void Kernel::Bind(std::initializer_list<const Buffer*> buffers) {
     infos.push_back({b->handle(), 0, VK_WHOLE_SIZE});
     VkWriteDescriptorSet w{};
     w.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-    w.dstSet = set_;
+    w.dstSet = sets_[set];
     w.dstBinding = binding++;
     w.descriptorCount = 1;
     w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;

@@ -23,6 +23,9 @@ struct KernelSpec {
   // Specialisation constants: constant_id i gets spec_constants[i]. The shaders take their
   // workgroup size from constant 0 (local_size_x_id = 0) so it can follow the device.
   std::vector<uint32_t> spec_constants;
+  // Descriptor sets, each its own binding of the buffers: one dispatch chain per set can be
+  // recorded into one command buffer (e.g. one per camera, submitted together).
+  uint32_t descriptor_sets = 1;
 };
 
 class Kernel {
@@ -34,13 +37,16 @@ class Kernel {
 
   // Points bindings 0..n-1 at `buffers` (whole buffers). Do not call while a submission that uses
   // this kernel is in flight.
-  void Bind(std::initializer_list<const Buffer*> buffers);
+  void Bind(std::initializer_list<const Buffer*> buffers) { Bind(0, buffers); }
+  // The same for descriptor set `set` (< descriptor_set_count()).
+  void Bind(uint32_t set, std::initializer_list<const Buffer*> buffers);
 
   const std::string& name() const { return spec_name_; }
   uint32_t push_constant_bytes() const { return push_constant_bytes_; }
   VkPipeline pipeline() const { return pipeline_; }
   VkPipelineLayout layout() const { return layout_; }
-  VkDescriptorSet descriptor_set() const { return set_; }
+  VkDescriptorSet descriptor_set(uint32_t set = 0) const { return sets_.empty() ? VK_NULL_HANDLE : sets_.at(set); }
+  uint32_t descriptor_set_count() const { return static_cast<uint32_t>(sets_.size()); }
 
  private:
   void Release();
@@ -54,7 +60,7 @@ class Kernel {
   VkPipelineLayout layout_ = VK_NULL_HANDLE;
   VkPipeline pipeline_ = VK_NULL_HANDLE;
   VkDescriptorPool pool_ = VK_NULL_HANDLE;
-  VkDescriptorSet set_ = VK_NULL_HANDLE;
+  std::vector<VkDescriptorSet> sets_;
 };
 
 }  // namespace handtrack::gpu

@@ -30,9 +30,10 @@ class Sequence {
 
   void Begin();
   // Records a dispatch of `kernel` over groups_x * groups_y * groups_z workgroups, with
-  // `push_bytes` bytes of push constants (must equal kernel.push_constant_bytes()).
+  // `push_bytes` bytes of push constants (must equal kernel.push_constant_bytes()), with the
+  // kernel's buffers of `descriptor_set`.
   void Dispatch(const Kernel& kernel, uint32_t groups_x, uint32_t groups_y, uint32_t groups_z,
-                const void* push = nullptr, uint32_t push_bytes = 0);
+                const void* push = nullptr, uint32_t push_bytes = 0, uint32_t descriptor_set = 0);
   // Makes the writes of every dispatch recorded so far visible to the dispatches recorded next.
   void Barrier();
   // Records zero-filling of a whole buffer (e.g. counters), followed by a barrier.

@@ -445,6 +445,37 @@ TEST_F(VulkanQuadtreeTest, FromBgrMatchesCpuOnARenderedHandAndOnAView) {
   ExpectSame(x, y, "view");
 }
 
+// Several cameras in one submission: images of different sizes, with and without a background,
+// more than one batch's worth (eight), each equal to the CPU reference; single-image calls after
+// a batch (the recording changes back) still agree.
+TEST_F(VulkanQuadtreeTest, ABatchOfCamerasMatchesCpuImageForImage) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  std::mt19937 rng(41);
+  CpuHsvConverter hsv;
+  auto cpu = MakeCpuQuadtreeBuilder(QuadtreeOptions());
+  auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
+  const std::vector<cv::Size> sizes = {{320, 240}, {317, 239}, {33, 65}, {1, 1}, {320, 240},
+                                       {64, 64},   {2, 1},     {257, 3}, {320, 240}, {100, 80}};
+  std::vector<cv::Mat> bgr, backgrounds(sizes.size());
+  for (size_t k = 0; k < sizes.size(); ++k) {
+    bgr.push_back(RandomBgr(sizes[k].width, sizes[k].height, rng));
+    if (k % 3 != 1) hsv.Convert(RandomBgr(sizes[k].width, sizes[k].height, rng), &backgrounds[k]);
+  }
+  for (int round = 0; round < 2; ++round) {
+    std::vector<ImageSoG> x(sizes.size()), y(sizes.size());
+    std::vector<QuadtreeImage> batch;
+    for (size_t k = 0; k < sizes.size(); ++k) {
+      cpu->BuildFromBgr(bgr[k], backgrounds[k], &x[k]);
+      batch.push_back({&bgr[k], &backgrounds[k], &y[k]});
+    }
+    gpu->BuildFromBgr(batch);
+    for (size_t k = 0; k < sizes.size(); ++k) ExpectSame(x[k], y[k], "batch image " + std::to_string(k));
+    ImageSoG single;
+    gpu->BuildFromBgr(bgr[2], backgrounds[2], &single);
+    ExpectSame(x[2], single, "single image after a batch");
+  }
+}
+
 TEST_F(VulkanQuadtreeTest, RejectsBadInputAndOptions) {
   HANDTRACK_VULKAN_CONTEXT(ctx, false);
   auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
@@ -454,6 +485,9 @@ TEST_F(VulkanQuadtreeTest, RejectsBadInputAndOptions) {
   EXPECT_THROW(gpu->BuildFromBgr(Uniform(4, 4, 0, 0, 0), cv::Mat(), &out), Error);  // not BGR8
   EXPECT_THROW(gpu->BuildFromBgr(cv::Mat(), cv::Mat(), &out), Error);
   EXPECT_THROW(gpu->BuildFromBgr(cv::Mat(4, 4, CV_8UC3), Uniform(5, 4, 0, 0, 0), &out), Error);  // size
+  const cv::Mat good(4, 4, CV_8UC3, cv::Scalar(1, 2, 3)), none, wrong = Uniform(4, 4, 0, 0, 0);
+  ImageSoG a, b;
+  EXPECT_THROW(gpu->BuildFromBgr({{&good, &none, &a}, {&wrong, &none, &b}}), Error);  // one bad image
   QuadtreeOptions o;
   o.root_size = 48;
   EXPECT_THROW(MakeVulkanQuadtreeBuilder(*ctx, o), Error);
