@@ -154,16 +154,30 @@ class GeometryTerm {
   const HandModelFitOptions& options_;
 };
 
-// The SoG energy of every frame for one shape: one tracker per frame, its images set once.
+// Each frame's image SoGs (paper Section 4), built once: they depend on the images, not on the
+// shape that the fit varies.
+std::vector<std::vector<ImageSoG>> ImageSoGs(const HandModel& base, const Rig& rig, const TrackerConfig& config,
+                                             const std::vector<cv::Mat>& backgrounds,
+                                             const std::vector<FrameData>& frames) {
+  SogTracker tracker(base, rig, config, Backend::kCpu, nullptr);
+  tracker.SetBackgrounds(backgrounds);
+  std::vector<std::vector<ImageSoG>> out;
+  for (const FrameData& f : frames) {
+    tracker.SetImages(f.set);
+    out.push_back(tracker.image_sogs());
+  }
+  return out;
+}
+
+// The SoG energy of every frame for one shape: one tracker per frame, on that frame's image SoGs.
 class SogTerm {
  public:
-  SogTerm(const HandModel& model, const Rig& rig, const TrackerConfig& config, const std::vector<cv::Mat>& backgrounds,
-          const std::vector<FrameData>& frames)
+  SogTerm(const HandModel& model, const Rig& rig, const TrackerConfig& config,
+          const std::vector<const std::vector<ImageSoG>*>& image_sogs)
       : model_(model) {
-    for (const FrameData& f : frames) {
+    for (const std::vector<ImageSoG>* sogs : image_sogs) {
       trackers_.push_back(std::make_unique<SogTracker>(model_, rig, config, Backend::kCpu, nullptr));
-      trackers_.back()->SetBackgrounds(backgrounds);
-      trackers_.back()->SetImages(f.set);
+      trackers_.back()->SetImageSoGs(*sogs);
     }
   }
   SogEnergy Evaluate(int frame, const Pose& pose) { return trackers_[frame]->Evaluate(pose); }
@@ -177,13 +191,13 @@ class SogTerm {
 // Levenberg-Marquardt over x = [shape, pose_0, ..., pose_{n-1}].
 class JointFit {
  public:
-  JointFit(const HandModel& base, const Rig& rig, const TrackerConfig& config, std::vector<cv::Mat> backgrounds,
+  JointFit(const HandModel& base, const Rig& rig, const TrackerConfig& config, const std::vector<cv::Mat>& backgrounds,
            std::vector<FrameData>* frames, const HandModelFitOptions& options)
       : base_(base),
         rig_(rig),
         config_(config),
-        backgrounds_(std::move(backgrounds)),
         frames_(*frames),
+        image_sogs_(ImageSoGs(base, rig, config, backgrounds, *frames)),
         options_(options),
         geometry_(rig.cameras[rig.DepthCameraIndex()], options) {
     ShapeBounds(options_, &lower_, &upper_);
@@ -261,7 +275,7 @@ class JointFit {
   }
 
   double Energy(const Eigen::VectorXd& x, int i) {
-    SogTerm sog(ModelOf(ShapeOf(x)), rig_, config_, backgrounds_, {frames_[i]});
+    SogTerm sog(ModelOf(ShapeOf(x)), rig_, config_, {&image_sogs_[i]});
     return sog.Evaluate(0, ActualPoseOf(x, i)).value;
   }
 
@@ -278,8 +292,14 @@ class JointFit {
   // Residual layout: per frame [geometry..., sog], then the shape prior.
   Eigen::VectorXd Residuals(const Eigen::VectorXd& x) const {
     const HandModel model = ModelOf(ShapeOf(x));
-    SogTerm sog(model, rig_, config_, backgrounds_, frames_);
+    SogTerm sog(model, rig_, config_, AllImageSoGs());
     return Assemble(model, x, &sog, nullptr);
+  }
+
+  std::vector<const std::vector<ImageSoG>*> AllImageSoGs() const {
+    std::vector<const std::vector<ImageSoG>*> all;
+    for (const auto& sogs : image_sogs_) all.push_back(&sogs);
+    return all;
   }
 
   Eigen::VectorXd Assemble(const HandModel& model, const Eigen::VectorXd& x, SogTerm* sog,
@@ -305,7 +325,7 @@ class JointFit {
     Eigen::MatrixXd J = Eigen::MatrixXd::Zero(r.size(), size());
     const HandModel model = ModelOf(ShapeOf(x));
     // Pose columns: geometry by forward differences within the frame's block, SoG analytically.
-    SogTerm sog(model, rig_, config_, backgrounds_, frames_);
+    SogTerm sog(model, rig_, config_, AllImageSoGs());
     int at = 0;
     for (size_t i = 0; i < frames_.size(); ++i) {
       const int n = geometry_.Count(model, frames_[i]);
@@ -340,8 +360,8 @@ class JointFit {
   const HandModel& base_;
   const Rig& rig_;
   const TrackerConfig& config_;
-  std::vector<cv::Mat> backgrounds_;
   std::vector<FrameData>& frames_;
+  std::vector<std::vector<ImageSoG>> image_sogs_;  // per frame, per RGB camera
   const HandModelFitOptions& options_;
   GeometryTerm geometry_;
   ShapeVector lower_, upper_;

@@ -42,11 +42,9 @@ SogTracker::SogTracker(const HandModel& model, const Rig& rig, const TrackerConf
   if (cameras_.empty()) throw Error(rig.source + ": the rig has no RGB camera for the SoG tracker");
   if (backend_ == Backend::kVulkan) {
     if (!context) throw Error("SoG tracker: the Vulkan backend needs a Vulkan context");
-    hsv_ = std::make_unique<VulkanHsvConverter>(*context);
     quadtree_ = MakeVulkanQuadtreeBuilder(*context, config_.quadtree);
     similarity_ = MakeVulkanSimilarityEvaluator(*context, config_.similarity);
   } else {
-    hsv_ = std::make_unique<CpuHsvConverter>();
     quadtree_ = MakeCpuQuadtreeBuilder(config_.quadtree);
     similarity_ = config_.similarity.double_precision
                       ? MakeCpuSimilarityEvaluator(config_.similarity)
@@ -78,7 +76,7 @@ void SogTracker::SetBackgrounds(const std::vector<cv::Mat>& bgr) {
                   std::to_string(bgr[c].rows) + " but the rig says " + std::to_string(cam.width) +
                   "x" + std::to_string(cam.height));
     }
-    CpuHsvConverter().Convert(bgr[c], &background_hsv_[c]);
+    hsv_.Convert(bgr[c], &background_hsv_[c]);
   }
 }
 
@@ -104,7 +102,7 @@ void SogTracker::SetImages(const FrameSet& frame) {
       continue;
     }
     auto t0 = std::chrono::steady_clock::now();
-    hsv_->Convert(frame.rgb[c], &hsv_scratch_);
+    hsv_.Convert(frame.rgb[c], &hsv_scratch_);
     times_.hsv_ms += MsSince(t0);
     t0 = std::chrono::steady_clock::now();
     quadtree_->Build(hsv_scratch_, background_hsv_[c], &sog);
@@ -116,6 +114,15 @@ void SogTracker::SetImages(const FrameSet& frame) {
     quadtree_->BuildFromBgr(batch);
     times_.image_sog_ms += MsSince(t0);
   }
+}
+
+void SogTracker::SetImageSoGs(const std::vector<ImageSoG>& sogs) {
+  if (sogs.size() != cameras_.size()) {
+    throw Error("SoG tracker: " + std::to_string(sogs.size()) + " image SoGs for " +
+                std::to_string(cameras_.size()) + " RGB cameras");
+  }
+  times_ = SogStageTimes{};
+  image_sogs_ = sogs;
 }
 
 int SogTracker::ImageGaussianCount() const {

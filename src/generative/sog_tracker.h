@@ -75,6 +75,11 @@ class SogTracker {
   void SetImages(const FrameSet& frame);
   // Image Gaussians of the current frame, all cameras together.
   int ImageGaussianCount() const;
+  // The current frame's image SoGs, one per RGB camera; and the same handed over from another
+  // tracker of this rig instead of SetImages, for a caller that evaluates one frame under many
+  // hand models (the image SoGs do not depend on the model). Throws on a wrong camera count.
+  const std::vector<ImageSoG>& image_sogs() const { return image_sogs_; }
+  void SetImageSoGs(const std::vector<ImageSoG>& sogs);
 
   // ε and dε/dΘ at `pose`, used as given (no clamping).
   SogEnergy Evaluate(const Pose& pose);
@@ -104,7 +109,7 @@ class SogTracker {
   TrackerConfig config_;
   Backend backend_;
   std::vector<int> cameras_;              // rig indices of the RGB cameras
-  std::unique_ptr<HsvConverter> hsv_;
+  CpuHsvConverter hsv_;  // the CPU path's; on Vulkan the quadtree converts on the device
   std::unique_ptr<QuadtreeBuilder> quadtree_;
   std::unique_ptr<SimilarityEvaluator> similarity_;
   ModelProjection projection_;
