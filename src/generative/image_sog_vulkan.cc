@@ -146,11 +146,7 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     if (wanted != recorded_) Record(wanted);
     for (size_t k = 0; k < n; ++k) {
       Slot& slot = slots_[k];
-      if (jobs[k].from_bgr) {
-        UploadBgr(*jobs[k].image, slot.bgr.get());
-      } else {
-        Upload(*jobs[k].image, slot.input.get());
-      }
+      Upload(*jobs[k].image, jobs[k].from_bgr ? slot.bgr.get() : slot.input.get());
       if (wanted[k].use_bg) Upload(*jobs[k].background_hsv, slot.background.get());
     }
     sequence_.Run();
@@ -288,21 +284,10 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
     sequence_.Dispatch(kernel, gx, std::max(gy, 1u), 1, push, bytes, set);
   }
 
-  // Uploads a BGR image, packing it first when it is a view into a larger image.
-  void UploadBgr(const cv::Mat& bgr, gpu::Buffer* buffer) {
-    const size_t row_bytes = static_cast<size_t>(bgr.cols) * 3;
-    if (bgr.isContinuous()) {
-      buffer->Upload(bgr.data, row_bytes * bgr.rows);
-      return;
-    }
-    packed_.resize(row_bytes * bgr.rows);
-    for (int y = 0; y < bgr.rows; ++y) std::memcpy(packed_.data() + y * row_bytes, bgr.ptr(y), row_bytes);
-    buffer->Upload(packed_.data(), packed_.size());
-  }
-
-  // Uploads an HSV image, packing it first when it is a view into a larger image.
+  // Uploads an image (BGR bytes or HSV floats), packing it first when it is a view into a larger
+  // image.
   void Upload(const cv::Mat& image, gpu::Buffer* buffer) {
-    const size_t row_bytes = static_cast<size_t>(image.cols) * 3 * sizeof(float);
+    const size_t row_bytes = static_cast<size_t>(image.cols) * image.elemSize();
     if (image.isContinuous()) {
       buffer->Upload(image.data, row_bytes * image.rows);
       return;

@@ -233,6 +233,21 @@ cv::Mat RandomBlocks(int w, int h, std::mt19937& rng) {
   return hsv;
 }
 
+// Random BGR blocks over a random base, with noise on top: images with leaves of every size.
+cv::Mat RandomBgr(int w, int h, std::mt19937& rng) {
+  std::uniform_int_distribution<int> byte(0, 255);
+  cv::Mat bgr(h, w, CV_8UC3, cv::Scalar(byte(rng), byte(rng), byte(rng)));
+  const int count = 1 + byte(rng) % 30;
+  for (int k = 0; k < count; ++k) {
+    const int bw = 1 + byte(rng) * w / 512, bh = 1 + byte(rng) * h / 512;
+    const int x = byte(rng) * (w - bw) / 255, y = byte(rng) * (h - bh) / 255;
+    bgr(cv::Rect(x, y, bw, bh)).setTo(cv::Scalar(byte(rng), byte(rng), byte(rng)));
+  }
+  cv::Mat noise(h, w, CV_8UC3);
+  cv::randu(noise, 0, 4);
+  return bgr + noise;
+}
+
 cv::Mat Gradient(int w, int h) {
   cv::Mat hsv(h, w, CV_32FC3);
   for (int y = 0; y < h; ++y)
@@ -335,11 +350,13 @@ TEST_F(VulkanQuadtreeTest, MatchesCpuOnARenderedHand) {
     cv::Mat image, background;
     hsv.Convert(frame.rgb[c], &image);
     hsv.Convert(renderer.Background(static_cast<int>(c)), &background);
-    ImageSoG x, y;
+    ImageSoG x, y, z;
     cpu->Build(image, background, &x);
     gpu->Build(image, background, &y);
+    gpu->BuildFromBgr(frame.rgb[c], background, &z);  // the tracker's call: HSV on the device
     EXPECT_GT(x.gaussians.size(), 100u);
     ExpectSame(x, y, "camera " + std::to_string(c));
+    ExpectSame(x, z, "camera " + std::to_string(c) + " from BGR");
     ++cameras;
   }
   EXPECT_EQ(cameras, 5);
@@ -354,21 +371,12 @@ TEST_F(VulkanQuadtreeTest, NonContinuousViews) {
   MakeCpuQuadtreeBuilder(QuadtreeOptions())->Build(view, bg, &x);
   MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions())->Build(view, bg, &y);
   ExpectSame(x, y, "view");
-}
-
-// Random BGR blocks over a random base, with noise on top: images with leaves of every size.
-cv::Mat RandomBgr(int w, int h, std::mt19937& rng) {
-  std::uniform_int_distribution<int> byte(0, 255);
-  cv::Mat bgr(h, w, CV_8UC3, cv::Scalar(byte(rng), byte(rng), byte(rng)));
-  const int count = 1 + byte(rng) % 30;
-  for (int k = 0; k < count; ++k) {
-    const int bw = 1 + byte(rng) * w / 512, bh = 1 + byte(rng) * h / 512;
-    const int x = byte(rng) * (w - bw) / 255, y = byte(rng) * (h - bh) / 255;
-    bgr(cv::Rect(x, y, bw, bh)).setTo(cv::Scalar(byte(rng), byte(rng), byte(rng)));
-  }
-  cv::Mat noise(h, w, CV_8UC3);
-  cv::randu(noise, 0, 4);
-  return bgr + noise;
+  // A BGR view, packed before its upload.
+  const cv::Mat big_bgr = RandomBgr(200, 150, rng), bgr_view = big_bgr(cv::Rect(7, 9, 101, 77));
+  ASSERT_FALSE(bgr_view.isContinuous());
+  MakeCpuQuadtreeBuilder(QuadtreeOptions())->BuildFromBgr(bgr_view, bg, &x);
+  MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions())->BuildFromBgr(bgr_view, bg, &y);
+  ExpectSame(x, y, "BGR view");
 }
 
 // BuildFromBgr: the device's HSV conversion feeding the quadtree in one submission gives the
@@ -410,39 +418,6 @@ TEST_F(VulkanQuadtreeTest, FromBgrMatchesCpuAndTheTwoVulkanSteps) {
     }
   }
   EXPECT_GT(compared, 10000);
-}
-
-// The tracker's case: the default rig's cameras over their backgrounds, and a view into a larger
-// image (packed before upload).
-TEST_F(VulkanQuadtreeTest, FromBgrMatchesCpuOnARenderedHandAndOnAView) {
-  HANDTRACK_VULKAN_CONTEXT(ctx, false);
-  const HandModel model = DefaultHandModel();
-  const Renderer renderer(model, DefaultRig(), RenderOptions(), 3);
-  const RenderedFrame frame = renderer.Render(PalmTowardDepthCamera(model), 0);
-  CpuHsvConverter hsv;
-  auto cpu = MakeCpuQuadtreeBuilder(QuadtreeOptions());
-  auto gpu = MakeVulkanQuadtreeBuilder(*ctx, QuadtreeOptions());
-  int cameras = 0;
-  for (size_t c = 0; c < frame.rgb.size(); ++c) {
-    if (frame.rgb[c].empty()) continue;  // the depth camera
-    cv::Mat background;
-    hsv.Convert(renderer.Background(static_cast<int>(c)), &background);
-    ImageSoG x, y;
-    cpu->BuildFromBgr(frame.rgb[c], background, &x);
-    gpu->BuildFromBgr(frame.rgb[c], background, &y);
-    EXPECT_GT(x.gaussians.size(), 100u);
-    ExpectSame(x, y, "camera " + std::to_string(c));
-    ++cameras;
-  }
-  EXPECT_EQ(cameras, 5);
-  std::mt19937 rng(5);
-  const cv::Mat big = RandomBgr(200, 150, rng);
-  const cv::Mat view = big(cv::Rect(7, 9, 101, 77));
-  ASSERT_FALSE(view.isContinuous());
-  ImageSoG x, y;
-  cpu->BuildFromBgr(view, cv::Mat(), &x);
-  gpu->BuildFromBgr(view, cv::Mat(), &y);
-  ExpectSame(x, y, "view");
 }
 
 // Several cameras in one submission: images of different sizes, with and without a background,
