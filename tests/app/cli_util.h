@@ -1,6 +1,7 @@
 #pragma once
 
 // Running the real handtrack binary from a test: exit status, stdout and stderr apart.
+#include <gtest/gtest.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -56,5 +57,30 @@ inline std::filesystem::path TempDir(const std::string& name) {
   std::filesystem::create_directories(p);
   return p;
 }
+
+// A synthetic dataset shared by the tests of one suite, rendered once before its first test.
+// `Suite` (the fixture deriving from this) says where and how: Suite::kDir, the scratch
+// directory holding it, Suite::kName, the dataset's directory name there, and Suite::kSynth,
+// the `synth` arguments without --out. A test that damages the dataset works on a Copy.
+template <typename Suite>
+class SharedDatasetTest : public ::testing::Test {
+ protected:
+  static void SetUpTestSuite() {
+    dataset_ = new std::filesystem::path(TempDir(Suite::kDir) / Suite::kName);
+    const CliResult r = RunHandtrack(std::string("synth ") + Suite::kSynth + " --out " + dataset_->string());
+    ASSERT_EQ(r.status, 0) << r.err;
+  }
+  static void TearDownTestSuite() {
+    delete dataset_;
+    dataset_ = nullptr;
+  }
+  // A copy of the dataset, named as the original, in the fresh scratch directory `dir`.
+  static std::filesystem::path Copy(const std::string& dir) {
+    const std::filesystem::path copy = TempDir(dir) / Suite::kName;
+    std::filesystem::copy(*dataset_, copy, std::filesystem::copy_options::recursive);
+    return copy;
+  }
+  static inline std::filesystem::path* dataset_ = nullptr;
+};
 
 }  // namespace handtrack::testing

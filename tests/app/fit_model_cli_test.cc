@@ -18,17 +18,13 @@ using testing::OneLine;
 using testing::RunHandtrack;
 using testing::TempDir;
 
-class FitModelCli : public ::testing::Test {
- protected:
-  static void SetUpTestSuite() {
-    dataset_ = new fs::path(TempDir("fit_model_suite") / "calibration");
-    const auto r = RunHandtrack("synth --motion calibration --frames 40 --hand-scale 0.92 --out " + dataset_->string());
-    ASSERT_EQ(r.status, 0) << r.err;
-  }
-  static void TearDownTestSuite() { delete dataset_; }
-  static fs::path* dataset_;
+// A calibration sequence of a hand 8 % smaller than the default, shared by the tests.
+class FitModelCli : public testing::SharedDatasetTest<FitModelCli> {
+ public:
+  static constexpr const char* kDir = "fit_model_suite";
+  static constexpr const char* kName = "calibration";
+  static constexpr const char* kSynth = "--motion calibration --frames 40 --hand-scale 0.92";
 };
-fs::path* FitModelCli::dataset_ = nullptr;
 
 TEST_F(FitModelCli, WritesAModelThatCheckAndTrackAccept) {
   const fs::path dir = TempDir("fit_model_ok");
@@ -50,9 +46,7 @@ TEST_F(FitModelCli, WritesAModelThatCheckAndTrackAccept) {
 // Depth without a hand in every chosen frame: one line naming the dataset, no model written, and
 // a model file that was there is left as it was.
 TEST_F(FitModelCli, FramesWithoutAHandFailCleanlyAndKeepAnExistingFile) {
-  const fs::path dir = TempDir("fit_model_nohand");
-  const fs::path copy = dir / "nohand";
-  fs::copy(*dataset_, copy, fs::copy_options::recursive);
+  const fs::path copy = Copy("fit_model_nohand"), dir = copy.parent_path();
   for (const auto& entry : fs::directory_iterator(copy / "depth")) {
     const cv::Mat depth = cv::imread(entry.path().string(), cv::IMREAD_UNCHANGED);
     ASSERT_FALSE(depth.empty()) << entry.path();

@@ -22,23 +22,15 @@ using testing::RunHandtrack;
 using testing::TempDir;
 
 // One short synthetic dataset shared by the tests (each test that damages it copies it first).
-class TrackCli : public ::testing::Test {
+class TrackCli : public testing::SharedDatasetTest<TrackCli> {
+ public:
+  static constexpr const char* kDir = "track_data";
+  static constexpr const char* kName = "seq";
+  static constexpr const char* kSynth = "--motion flexex1 --frames 6 --seed 1";
+
  protected:
-  static void SetUpTestSuite() {
-    dataset_ = new fs::path(TempDir("track_data") / "seq");
-    const auto r = RunHandtrack("synth --motion flexex1 --frames 6 --seed 1 --out " + dataset_->string());
-    ASSERT_EQ(r.status, 0) << r.err;
-  }
-  static void TearDownTestSuite() { delete dataset_; }
-  static fs::path Copy(const std::string& name) {
-    const fs::path dst = TempDir(name) / "seq";
-    fs::copy(*dataset_, dst, fs::copy_options::recursive);
-    return dst;
-  }
   static std::string Model(const fs::path& d) { return " --model " + (d / "hand_model.yaml").string(); }
-  static fs::path* dataset_;
 };
-fs::path* TrackCli::dataset_ = nullptr;
 
 TEST_F(TrackCli, TracksASyntheticSequenceAndWritesPosesAndStats) {
   const fs::path out = TempDir("track_ok");
