@@ -105,11 +105,17 @@ void Kernel::Release() {
   module_ = VK_NULL_HANDLE;
 }
 
-void Kernel::Bind(uint32_t set, std::initializer_list<const Buffer*> buffers) {
-  if (set >= sets_.size() && !(set == 0 && buffer_count_ == 0)) {
+VkDescriptorSet Kernel::descriptor_set(uint32_t set) const {
+  if (buffer_count_ == 0) return VK_NULL_HANDLE;
+  if (set >= sets_.size()) {
     throw Error("Vulkan: kernel " + spec_name_ + " has " + std::to_string(sets_.size()) +
                 " descriptor sets, not set " + std::to_string(set));
   }
+  return sets_[set];
+}
+
+void Kernel::Bind(uint32_t set, std::initializer_list<const Buffer*> buffers) {
+  const VkDescriptorSet target = descriptor_set(set);
   if (buffers.size() != buffer_count_) {
     throw Error("Vulkan: kernel " + spec_name_ + " takes " + std::to_string(buffer_count_) +
                 " buffers, got " + std::to_string(buffers.size()));
@@ -122,7 +128,7 @@ void Kernel::Bind(uint32_t set, std::initializer_list<const Buffer*> buffers) {
     infos.push_back({b->handle(), 0, VK_WHOLE_SIZE});
     VkWriteDescriptorSet w{};
     w.sType = VK_STRUCTURE_TYPE_WRITE_DESCRIPTOR_SET;
-    w.dstSet = sets_[set];
+    w.dstSet = target;
     w.dstBinding = binding++;
     w.descriptorCount = 1;
     w.descriptorType = VK_DESCRIPTOR_TYPE_STORAGE_BUFFER;

@@ -38,15 +38,16 @@ class Kernel {
   // Points bindings 0..n-1 at `buffers` (whole buffers). Do not call while a submission that uses
   // this kernel is in flight.
   void Bind(std::initializer_list<const Buffer*> buffers) { Bind(0, buffers); }
-  // The same for descriptor set `set` (< descriptor_set_count()).
+  // The same for descriptor set `set` (< KernelSpec::descriptor_sets).
   void Bind(uint32_t set, std::initializer_list<const Buffer*> buffers);
 
   const std::string& name() const { return spec_name_; }
   uint32_t push_constant_bytes() const { return push_constant_bytes_; }
   VkPipeline pipeline() const { return pipeline_; }
   VkPipelineLayout layout() const { return layout_; }
-  VkDescriptorSet descriptor_set(uint32_t set = 0) const { return sets_.empty() ? VK_NULL_HANDLE : sets_.at(set); }
-  uint32_t descriptor_set_count() const { return static_cast<uint32_t>(sets_.size()); }
+  // Descriptor set `set` (VK_NULL_HANDLE for a kernel without buffers); an Error for a set the
+  // kernel does not have.
+  VkDescriptorSet descriptor_set(uint32_t set = 0) const;
 
  private:
   void Release();

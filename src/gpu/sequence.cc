@@ -74,10 +74,7 @@ void Sequence::Dispatch(const Kernel& kernel, uint32_t groups_x, uint32_t groups
     vk.vkCmdWriteTimestamp(commands_, VK_PIPELINE_STAGE_TOP_OF_PIPE_BIT, queries_, q);
   }
   vk.vkCmdBindPipeline(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.pipeline());
-  if (kernel.descriptor_set_count() > 0 && descriptor_set >= kernel.descriptor_set_count()) {
-    throw Error("Vulkan: kernel " + kernel.name() + " has no descriptor set " + std::to_string(descriptor_set));
-  }
-  VkDescriptorSet set = kernel.descriptor_set_count() > 0 ? kernel.descriptor_set(descriptor_set) : VK_NULL_HANDLE;
+  const VkDescriptorSet set = kernel.descriptor_set(descriptor_set);
   if (set != VK_NULL_HANDLE) {
     vk.vkCmdBindDescriptorSets(commands_, VK_PIPELINE_BIND_POINT_COMPUTE, kernel.layout(), 0, 1,
                                &set, 0, nullptr);
