@@ -218,6 +218,16 @@ void AravisCamera::HandleBuffer(ArvBuffer* /*done*/) {
     arv_stream_push_buffer(stream_, buffer);
     return;
   }
+  const ArvBufferPayloadType payload = arv_buffer_get_payload_type(buffer);
+  if (payload != ARV_BUFFER_PAYLOAD_TYPE_IMAGE && payload != ARV_BUFFER_PAYLOAD_TYPE_EXTENDED_CHUNK_DATA) {
+    // Complete but no image (seen once at a GigE Vision fake's stream start): asking it for a
+    // width would only raise Aravis's assertion. Counted, never passed on.
+    std::lock_guard lock(counters_mutex_);
+    ++counters_.failed;
+    ++counters_.failed_by_status["not_an_image"];
+    arv_stream_push_buffer(stream_, buffer);
+    return;
+  }
   const int w = arv_buffer_get_image_width(buffer), h = arv_buffer_get_image_height(buffer);
   size_t size = 0;
   const void* data = arv_buffer_get_image_data(buffer, &size);
