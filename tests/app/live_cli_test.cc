@@ -110,15 +110,32 @@ TEST(LiveCli, ServeFakeThenRecordGivesTheSourceImageForImageByteForByte) {
                               " --frames 20 --sync-clock device --stats " + (dir / "stats.json").string());
   EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(dir / "serve.log");
   ASSERT_EQ(r.status, 0) << r.err;
-  EXPECT_EQ(r.err.find("warning"), std::string::npos) << "losses were reported: " << r.out << r.err;
 
   DatasetReader a, b;
   a.Open(source.string());
   b.Open(rec.string());
   ASSERT_EQ(b.frame_count(), 20) << r.out;
   ASSERT_EQ(b.rig().cameras.size(), a.rig().cameras.size());
+  // The recording starts with the first complete set, which is the fakes' frame 0 unless a
+  // camera's first image was lost at its stream's start (seen in 1 of 3 clean CI runs: the
+  // depth fake's first buffer came without an image). Such a loss must have been reported; the
+  // recording then starts a frame or two later. Nothing is lost silently either way, and from its
+  // first set on the recording is the source, frame after frame, byte for byte.
+  const FrameSet first = b.ReadFrame(0);
+  int start = -1;
+  for (int f = 0; f < 20 && start < 0; ++f) {
+    if (Same(a.ReadFrame(f).rgb[0], first.rgb[0])) start = f;
+  }
+  ASSERT_GE(start, 0) << "the first recorded image is no source frame\n" << r.out;
+  if (start == 0) {
+    EXPECT_EQ(r.err.find("warning"), std::string::npos) << "losses were reported: " << r.out << r.err;
+  } else {
+    EXPECT_LE(start, 2) << r.out;
+    EXPECT_NE(r.err.find("warning"), std::string::npos) << "the recording starts at frame " << start
+                                                        << " but no loss was reported: " << r.out << r.err;
+  }
   for (int i = 0; i < 20; ++i) {
-    const FrameSet fa = a.ReadFrame(i), fb = b.ReadFrame(i);
+    const FrameSet fa = a.ReadFrame((start + i) % 20), fb = b.ReadFrame(i);
     for (size_t k = 0; k < fa.rgb.size(); ++k) {
       EXPECT_TRUE(Same(fa.rgb[k], fb.rgb[k])) << "frame " << i << " rgb camera " << k << "\n" << r.out;
     }
