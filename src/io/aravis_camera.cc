@@ -1,6 +1,11 @@
 #include "io/aravis_camera.h"
 
+#include <arpa/inet.h>
 #include <arv.h>
+#include <dirent.h>
+#include <netinet/in.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
 
 #include <chrono>
 #include <cstring>
@@ -24,6 +29,35 @@ int64_t SteadyNowNs() {
   return std::chrono::duration_cast<std::chrono::nanoseconds>(
              std::chrono::steady_clock::now().time_since_epoch())
       .count();
+}
+
+// Sizes the receive buffer of this process's UDP socket(s) bound to `port` (the stream's).
+// Aravis applies "socket-buffer-size" only when a frame starts, so a stream's first image arrives
+// in the kernel's default buffer (212 KB here), smaller than one 320x240 RGB8 image: when the
+// stream thread is not scheduled during that burst (six cameras start on one multiple of the
+// frame period), packets are dropped and the first image times out. Sized before acquisition
+// starts, the first image has the room every later one has.
+void SizeStreamSocket(guint16 port, int bytes) {
+  DIR* dir = opendir("/proc/self/fd");
+  if (dir == nullptr) return;  // Aravis still sizes it from the first frame on
+  while (const dirent* entry = readdir(dir)) {
+    char* end = nullptr;
+    const long fd = std::strtol(entry->d_name, &end, 10);
+    if (end == entry->d_name || *end != '\0' || fd == dirfd(dir)) continue;
+    struct stat st;
+    int type = 0;
+    socklen_t length = sizeof type;
+    sockaddr_in address{};
+    socklen_t address_length = sizeof address;
+    if (fstat(static_cast<int>(fd), &st) != 0 || !S_ISSOCK(st.st_mode)) continue;
+    if (getsockopt(static_cast<int>(fd), SOL_SOCKET, SO_TYPE, &type, &length) != 0 || type != SOCK_DGRAM) continue;
+    if (getsockname(static_cast<int>(fd), reinterpret_cast<sockaddr*>(&address), &address_length) != 0 ||
+        address.sin_family != AF_INET || ntohs(address.sin_port) != port) {
+      continue;
+    }
+    setsockopt(static_cast<int>(fd), SOL_SOCKET, SO_RCVBUF, &bytes, sizeof bytes);
+  }
+  closedir(dir);
 }
 
 int BytesPerPixel(const std::string& format) {
@@ -138,6 +172,11 @@ void AravisCamera::Configure() {
       arv_camera_gv_auto_packet_size(arv_camera_, &error);
     }
     if (error != nullptr) throw Error(Label() + ": cannot set the packet size (" + TakeMessage(error) + ")");
+    // The size is settled here, once. Aravis would otherwise check it again when the stream is
+    // created (its default, adjust on failure once): on a loaded host that check times out, and the
+    // renegotiation's test packets (hundreds, measured) fill the new stream socket just as the
+    // camera's first image arrives, which the kernel then drops without a trace.
+    arv_camera_gv_set_packet_size_adjustment(arv_camera_, ARV_GV_PACKET_SIZE_ADJUSTMENT_NEVER);
   }
   if (!s.depth_scale_feature.empty()) {
     const double scale = arv_device_get_float_feature_value(arv_camera_get_device(arv_camera_),
@@ -163,6 +202,7 @@ void AravisCamera::Start() {
     }
     g_object_set(stream_, "packet-resend",
                  s.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS : ARV_GV_STREAM_PACKET_RESEND_NEVER, nullptr);
+    if (s.socket_buffer_bytes > 0) SizeStreamSocket(arv_gv_stream_get_port(ARV_GV_STREAM(stream_)), s.socket_buffer_bytes);
   }
   const guint payload = arv_camera_get_payload(arv_camera_, &error);
   if (error != nullptr) throw Error(Label() + ": cannot read the payload size (" + TakeMessage(error) + ")");

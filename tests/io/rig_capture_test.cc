@@ -3,11 +3,19 @@
 // RigCapture. Each test uses its own addresses, so a fake's port is never reused at once.
 #include <gtest/gtest.h>
 
+#include <dirent.h>
+#include <sys/socket.h>
+#include <sys/stat.h>
+
+#include <algorithm>
+#include <atomic>
 #include <chrono>
+#include <cstdlib>
 #include <thread>
 
 #include "capture_test_util.h"
 #include "handtrack/error.h"
+#include "io/aravis_camera.h"
 #include "io/fake_rig.h"
 #include "io/rig_capture.h"
 
@@ -59,6 +67,46 @@ bool AllSourceImages(const std::vector<std::vector<cv::Mat>>& frames, const Rig&
     if (set.frame.rgb_present[k] && FrameOf(frames, rgb[k], set.frame.rgb[k]) < 0) return false;
   }
   return !set.frame.depth_present || FrameOf(frames, rig.DepthCameraIndex(), set.frame.depth) >= 0;
+}
+
+// The largest receive buffer of this process's UDP sockets, bytes as the kernel reports them.
+int LargestUdpReceiveBuffer() {
+  int largest = 0;
+  DIR* dir = opendir("/proc/self/fd");
+  if (dir == nullptr) return -1;
+  while (const dirent* entry = readdir(dir)) {
+    const int fd = std::atoi(entry->d_name);
+    struct stat st;
+    int type = 0, size = 0;
+    socklen_t length = sizeof type;
+    if (fd <= 2 || fstat(fd, &st) != 0 || !S_ISSOCK(st.st_mode)) continue;
+    if (getsockopt(fd, SOL_SOCKET, SO_TYPE, &type, &length) != 0 || type != SOCK_DGRAM) continue;
+    length = sizeof size;
+    if (getsockopt(fd, SOL_SOCKET, SO_RCVBUF, &size, &length) == 0) largest = std::max(largest, size);
+  }
+  closedir(dir);
+  return largest;
+}
+
+// The stream socket has the rig's receive buffer before the first image, not from the first
+// image on (Aravis's own sizing): a first image bigger than the kernel's default buffer would
+// otherwise be lost whenever the stream thread is late for it. The camera waits for a software
+// trigger, so no image has arrived when the buffer is measured.
+TEST(RigCaptureTest, TheStreamSocketIsSizedBeforeTheFirstImage) {
+  const Rig rig = DefaultRig();
+  FakeRig fakes(rig, DistinctFrames(rig, 1), Fakes(60, 10.0));
+  Camera camera = fakes.rig().cameras[0];
+  camera.source_options.trigger = TriggerMode::kSoftware;
+  std::atomic<int> images{0};
+  AravisCamera client(camera, 0, [&](CapturedFrame) { ++images; });
+  client.Open();
+  const int before = LargestUdpReceiveBuffer();
+  client.Start();
+  const int after = LargestUdpReceiveBuffer();
+  EXPECT_EQ(images.load(), 0) << "an image arrived before the buffer was measured";
+  EXPECT_LT(before, camera.source_options.socket_buffer_bytes);
+  EXPECT_GE(after, camera.source_options.socket_buffer_bytes) << "before: " << before;
+  client.Close();
 }
 
 TEST(RigCaptureTest, EverySetIsOneSourceFrameByteForByteAndInOrder) {
