@@ -152,15 +152,33 @@ void FakeRigFill(void* arv_buffer, void* data, unsigned /*exposure*/, unsigned /
   guint32 period_register = 0;
   arv_fake_camera_read_register(fill->fake, ARV_FAKE_CAMERA_REGISTER_ACQUISITION_FRAME_PERIOD_US, &period_register);
   const long long period_us = std::max<long long>(1, period_register);
-  const long long now_us = g_get_real_time();
-  // The wake-up can precede the multiple by microseconds (the sleep runs on the monotonic clock,
-  // the multiple is on the real-time one): a little margin keeps it in its own slot. The margin
-  // stays small because a fake's first image after the client starts it is filled at once, off
-  // the grid, and must not be counted in the slot its next, regular image fills.
-  long long slot = (now_us + std::min(kEarlyWakeUs, period_us / 8)) / period_us;
+  long long previous_fill_us = 0;
+  {
+    std::lock_guard lock(rig->mutex_);
+    previous_fill_us = rig->last_fill_us_[fill->camera];
+  }
+  // A fake fills its first image the moment the client starts acquisition, anywhere in a period,
+  // and sleeps to the next multiple only after sending it. Filled just before a multiple, that
+  // image ends its slot and the sending carries the fake past the next wake-up: the stream's
+  // second slot has no image from this camera and the client's second set is incomplete. So a
+  // stream's first image (none from this camera for a session gap, or two periods if longer)
+  // waits for the next multiple and is sent on the grid like every later one. A merely late
+  // wake-up never waits: that would turn lateness into a lost image.
+  const long long start_us = g_get_real_time();
+  if (start_us - previous_fill_us > std::max(kSessionGapNs / 1000, 2 * period_us)) {
+    g_usleep(period_us - start_us % period_us);
+  }
+  long long slot = 0;
   long frame = 0;
   {
     std::lock_guard lock(rig->mutex_);
+    // Read under the lock: a fake that read the clock and then waited for the lock could register
+    // an older slot after another fake had already started the count from a newer one.
+    const long long now_us = g_get_real_time();
+    rig->last_fill_us_[fill->camera] = now_us;
+    // The wake-up can precede the multiple by microseconds (the sleep runs on the monotonic clock,
+    // the multiple is on the real-time one): a little margin keeps it in its own slot.
+    slot = (now_us + std::min(kEarlyWakeUs, period_us / 8)) / period_us;
     const long long now_ns = now_us * 1000;
     if (now_ns - rig->last_fill_ns_ > kSessionGapNs) {  // a new client
       rig->started_ = false;
@@ -169,8 +187,8 @@ void FakeRigFill(void* arv_buffer, void* data, unsigned /*exposure*/, unsigned /
       rig->newest_slot_ = 0;
     }
     rig->last_fill_ns_ = std::max(rig->last_fill_ns_, now_ns);
-    // Never back in time; two images in one slot (an off-grid first image just before the
-    // multiple) carry the same frame and timestamp, and the client drops one of them.
+    // Never back in time: two images in one slot (a fake woken twice within one period) carry
+    // the same frame and timestamp, and the client keeps one of them.
     slot = std::max(slot, rig->last_slot_[fill->camera]);
     rig->last_slot_[fill->camera] = slot;
     rig->newest_slot_ = std::max(rig->newest_slot_, slot);
@@ -239,6 +257,7 @@ void FakeRig::StartFakes(const FakeRigOptions& o) {
   const size_t n = rig_.cameras.size();
   seen_.assign(n, false);
   last_slot_.assign(n, 0);
+  last_fill_us_.assign(n, 0);
   served_.assign(n, 0);
   for (size_t c = 0; c < n; ++c) {
     Camera& cam = rig_.cameras[c];
