@@ -79,8 +79,11 @@ std::vector<SiteFrame> SitesOf(const HandModel& model, const std::vector<Pose>& 
   return out;
 }
 
-// A Dexter 1 replay: the model is fitted to the trajectory first; --hand-scale and --hand-shape
-// (`shape`) then change that person's hand, so the rendered hand is the replay's person resized.
+// A Dexter 1 replay: the model is fitted to the trajectory first, and that person's hand performs
+// it. With --hand-scale or --hand-shape (`shape` not the identity) the motion is performed by the
+// base model resized instead: those flags describe a hand relative to the base model, whatever
+// the replay fitted (a person's palm 24 % wider than the default, say, or a palm-centre site
+// placed where Dexter 1's annotators clicked), so a mismatch of F is a mismatch of F.
 Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string& file, const HandProportions& shape) {
   std::vector<SiteFrame> annotations = ReadPos3D(file);
   if (o.frames > 0 && o.frames < static_cast<int>(annotations.size())) annotations.resize(o.frames);
@@ -99,7 +102,7 @@ Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string&
       std::all_of(shape.finger_scale.begin(), shape.finger_scale.end(), [](double f) { return f == 1.0; })) {
     return {fit.model, fit.poses, fit.sites};
   }
-  const HandModel resized = ApplyProportions(fit.model, shape);
+  const HandModel resized = ApplyProportions(base, shape);
   std::vector<SiteFrame> sites = SitesOf(resized, fit.poses);
   return {resized, fit.poses, sites};
 }
@@ -184,7 +187,11 @@ void AddSynthCommand(CLI::App& app, Run* run) {
   cmd->add_option("--seed", o->seed, "Seed of the motion and of the sensor noise")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Frame rate (Dexter 1: 25)")->capture_default_str();
   cmd->add_option("--cameras", o->cameras, "Use the first K RGB cameras of the rig (default: all)");
-  cmd->add_option("--hand-scale", o->hand_scale, "Scale the rendered hand by F (every length)")->capture_default_str();
+  cmd->add_option("--hand-scale", o->hand_scale,
+                  "Scale the rendered hand by F (every length) against the base model (--model or the "
+                  "default; a replay then renders the base model resized, not the hand fitted to the "
+                  "trajectory)")
+      ->capture_default_str();
   cmd->add_option("--hand-shape", o->hand_shape,
                   "Vary each finger's length and the palm's width by up to 8 % (uniform, deterministic per "
                   "SEED, on top of --hand-scale); hand_model.yaml is the rendered hand")

@@ -8,6 +8,7 @@
 #include "app/cli_util.h"
 #include "io/dataset.h"
 #include "io/pos3d.h"
+#include "io/poses_csv.h"
 #include "model/kinematics.h"
 #include "model/model_io.h"
 #include "synth/hand_shape.h"
@@ -90,20 +91,39 @@ TEST(SynthCli, HandShapeIsInTheWrittenModelAndItsGroundTruth) {
   EXPECT_NE(bad.status, 0);
 }
 
-// A Dexter 1 replay with --hand-scale renders the replay's person resized (not refitted back to
-// the trajectory): the rendered fingers are the fitted ones times the scale.
-TEST(SynthCli, HandScaleResizesAReplaysPerson) {
+// A Dexter 1 replay with --hand-scale renders the base model resized by F, not the hand the
+// replay fitted to the trajectory: every bone is the default model's times the scale, and the
+// motion is the replay's (the same joint angles as the unscaled replay).
+TEST(SynthCli, HandScaleOnAReplayResizesTheBaseModel) {
   HANDTRACK_SKIP_WITHOUT_DATA(data);
   const std::string gt = data + "/dexter1/fingerwave.Pos3D.txt";
   const fs::path dir = TempDir("synth_replay_scale");
   ASSERT_EQ(RunHandtrack("synth --motion dexter1:" + gt + " --frames 20 --cameras 1 --out " + (dir / "a").string()).status, 0);
   ASSERT_EQ(RunHandtrack("synth --motion dexter1:" + gt + " --frames 20 --cameras 1 --hand-scale 0.85 --out " +
                          (dir / "b").string()).status, 0);
+  const HandModel base = DefaultHandModel();
   const HandModel person = LoadHandModel((dir / "a" / "hand_model.yaml").string());
   const HandModel resized = LoadHandModel((dir / "b" / "hand_model.yaml").string());
-  for (int f = 0; f < kNumFingers; ++f) {
-    const int tip = person.tip_bone[f];
-    EXPECT_NEAR(resized.bones[tip].length / person.bones[tip].length, 0.85, 1e-6) << f;
+  ASSERT_EQ(resized.bones.size(), base.bones.size());
+  for (size_t b = 0; b < base.bones.size(); ++b) {
+    EXPECT_NEAR(resized.bones[b].length, 0.85 * base.bones[b].length, 1e-6) << base.bones[b].name;
+  }
+  EXPECT_LE((resized.palm_centre - 0.85 * base.palm_centre).norm(), 1e-6);
+  // The replay's person differs from the default (Dexter 1's subject), so the two hands differ.
+  double largest = 0;
+  for (size_t b = 0; b < base.bones.size(); ++b) {
+    largest = std::max(largest, std::abs(person.bones[b].length / base.bones[b].length - 1.0));
+  }
+  EXPECT_GT(largest, 0.02);
+  const std::vector<FramePose> pa = ReadPoseAnnotations((dir / "a" / "annotations" / "pose.csv").string());
+  const std::vector<FramePose> pb = ReadPoseAnnotations((dir / "b" / "annotations" / "pose.csv").string());
+  ASSERT_EQ(pa.size(), pb.size());
+  for (size_t f = 0; f < pa.size(); ++f) {
+    EXPECT_LE((pa[f].pose.tail<kNumParams - kNumGlobalParams>() - pb[f].pose.tail<kNumParams - kNumGlobalParams>())
+                  .cwiseAbs()
+                  .maxCoeff(),
+              1e-9)
+        << "frame " << f;
   }
 }
 
