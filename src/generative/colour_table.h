@@ -26,11 +26,15 @@ class ColourTable {
   void Update(const ImageSoG& image, const std::vector<DistinctColour>& colours, const SimilarityOptions& options);
   // d(c_i, c_u) for u = 0 .. colour count - 1.
   const float* Row(size_t i) const { return d_.data() + i * colours_.size(); }
+  // max_u d(c_i, c_u): the colour clamp's D_i when the colours are those of one camera's model
+  // (0 without colours, or when none matches).
+  float RowMax(size_t i) const { return row_max_[i]; }
 
  private:
   std::vector<float> image_colours_;  // h, s, v per image Gaussian, as last seen
   std::vector<DistinctColour> colours_;
   std::vector<float> d_;              // [i * colours + u]
+  std::vector<float> row_max_;        // per image Gaussian
 };
 
 }  // namespace handtrack

@@ -11,8 +11,7 @@
 //   expf and a handful of multiply-adds;
 // - the pairs' terms are kept in small arrays and only added to the gradient when i is not
 //   clamped (Eq. 3), as in the reference;
-// - the colour clamp's D_i (sog_energy.h) is the largest entry of i's row of that table, over the
-//   colours this camera's model has.
+// - the colour clamp's D_i (sog_energy.h) is the largest entry of i's row of that table.
 // Sums run in a fixed order (image Gaussians in quadtree order, cameras in rig order), so the
 // result is reproducible run to run.
 #include <algorithm>
@@ -38,13 +37,13 @@ struct ModelArrays {
   // rounding, 2e-6 relative at 5 px; the shader splits its means into hi + lo floats instead).
   std::vector<double> x, y;
   std::vector<float> s2, amplitude, inv_sigma, sigma;
-  std::vector<int> colour;  // index into the distinct colours
+  std::vector<int> colour;  // index into the camera's distinct colours
   size_t count = 0;         // real (unpadded) entries
 };
 
-
 // Per camera work space, reused across calls.
 struct CameraWork {
+  std::vector<DistinctColour> colours;  // of the camera's model Gaussians
   ModelArrays model;
   ColourTable colour_d;  // d(c_i, c_u) per image Gaussian i and distinct model colour u
   std::vector<float> d, e, inv_s, ex, ey;
@@ -136,9 +135,8 @@ HANDTRACK_SIMD_CLONES void AddPairGradients(float si2, const ModelArrays& m, con
   }
 }
 
-// Eq. 3 of one camera; the caller has filled w->model.
-void EvaluateCamera(const ImageSoG* image, const std::vector<DistinctColour>& colours,
-                    const SimilarityOptions& options, CameraWork* w) {
+// Eq. 3 of one camera; the caller has filled w->colours and w->model.
+void EvaluateCamera(const ImageSoG* image, const SimilarityOptions& options, CameraWork* w) {
   const ModelArrays& m = w->model;
   const size_t n = m.x.size();
   w->e_sim = w->e_self = 0;
@@ -147,22 +145,14 @@ void EvaluateCamera(const ImageSoG* image, const std::vector<DistinctColour>& co
   w->gs.assign(n, 0.0);
   if (image == nullptr) return;
   for (auto* v : {&w->d, &w->e, &w->inv_s, &w->ex, &w->ey}) v->assign(n, 0.0f);
-  w->colour_d.Update(*image, colours, options);
-  const size_t u_count = colours.size();
-  std::vector<bool> in_camera(u_count, false);  // colours of this camera's model (not the padding)
-  for (size_t j = 0; j < m.count; ++j) in_camera[m.colour[j]] = true;
+  w->colour_d.Update(*image, w->colours, options);
   for (size_t i = 0; i < image->gaussians.size(); ++i) {
     const ImageGaussian& g = image->gaussians[i];
     const double e_ii = std::numbers::pi * double(g.sigma) * g.sigma;
     w->e_self += e_ii;
-    const float* colour_d = w->colour_d.Row(i);  // u_count may be 0
-    bool any_colour = false;
-    float best_d = 0.0f;
-    for (size_t u = 0; u < u_count; ++u) {
-      any_colour |= colour_d[u] != 0.0f;
-      if (in_camera[u]) best_d = std::max(best_d, colour_d[u]);
-    }
-    if (!any_colour || m.count == 0) continue;  // nothing matches this leaf: it adds nothing
+    const float* colour_d = w->colour_d.Row(i);
+    const float best_d = w->colour_d.RowMax(i);  // d >= 0, so 0 when no colour matches
+    if (best_d == 0.0f || m.count == 0) continue;  // nothing matches this leaf: it adds nothing
     const double clamp = options.colour_clamp ? double(best_d) * e_ii : e_ii;
     for (size_t j = 0; j < n; ++j) w->d[j] = colour_d[m.colour[j]];
     const float sum = PairTerms(g.x, g.y, g.sigma * g.sigma, m, w->d.data(), w->e.data(),
@@ -185,16 +175,15 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
 
   void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
     work_.resize(cameras.size());
-    colours_.clear();
     size_t pairs = 0;
-    for (const CameraSoG& c : cameras) {
-      AddDistinctColours(c.model, &colours_);
-      pairs += c.model.size() * (c.image ? c.image->gaussians.size() : 0);
-    }
+    for (const CameraSoG& c : cameras) pairs += c.model.size() * (c.image ? c.image->gaussians.size() : 0);
     auto run = [&](size_t begin, size_t end) {
       for (size_t c = begin; c < end; ++c) {
-        FillModel(cameras[c].model, colours_, &work_[c].model);
-        EvaluateCamera(cameras[c].image, colours_, options_, &work_[c]);
+        CameraWork& w = work_[c];
+        w.colours.clear();
+        AddDistinctColours(cameras[c].model, &w.colours);
+        FillModel(cameras[c].model, w.colours, &w.model);
+        EvaluateCamera(cameras[c].image, options_, &w);
       }
     };
     const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
@@ -221,7 +210,6 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
  private:
   SimilarityOptions options_;
   std::vector<CameraWork> work_;
-  std::vector<DistinctColour> colours_;
 };
 
 }  // namespace

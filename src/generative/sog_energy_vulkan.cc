@@ -202,18 +202,17 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     colour_tables_.resize(cameras.size());
     for (size_t c = 0; c < cameras.size(); ++c) {  // image Gaussians
       if (cameras[c].image == nullptr) continue;
-      std::vector<DistinctColour> colours;
       ColourTable& table = colour_tables_[c];
       if (options_.colour_clamp) {
-        AddDistinctColours(cameras[c].model, &colours);
-        table.Update(*cameras[c].image, colours, options_);
+        colours_.clear();
+        AddDistinctColours(cameras[c].model, &colours_);
+        table.Update(*cameras[c].image, colours_, options_);
       }
       const std::vector<ImageGaussian>& leaves = cameras[c].image->gaussians;
       for (size_t i = 0; i < leaves.size(); ++i) {
         const ImageGaussian& g = leaves[i];
         // D_i: the best colour similarity the camera's model offers the leaf (1: the paper's clamp).
-        float factor = options_.colour_clamp ? 0.0f : 1.0f;
-        for (size_t u = 0; u < colours.size(); ++u) factor = std::max(factor, table.Row(i)[u]);
+        const float factor = options_.colour_clamp ? table.RowMax(i) : 1.0f;
         words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, g.h));
         words_.push_back(Floats(g.s, g.v, factor, 0));
       }
@@ -273,6 +272,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
   std::vector<Word> words_;
   std::vector<float> rows_;
   std::vector<ColourTable> colour_tables_;  // per camera, for the colour clamp's D_i
+  std::vector<DistinctColour> colours_;     // scratch: one camera's model colours
   Push push_, recorded_;
 };
 

@@ -154,8 +154,8 @@ SogEnergy SogTracker::Evaluate(const Pose& pose) {
 //   Δθ_k = λ_k · sign(g_k) · min(1, |g_k| / rms_G),
 // rms_G the root mean square of g over k's group (translation, rotation, fingers): a component
 // well below its group's typical size moves proportionally less, so that parameters the images
-// barely constrain do not random-walk. Components that push a parameter held at a joint limit
-// further out are dropped, so the clamp does not swallow the step.
+// barely constrain do not random-walk. The caller has zeroed the components that push a parameter
+// held at a joint limit further out, so the clamp does not swallow the step.
 Pose SogTracker::AscentStep(const Pose& pose, const Pose& gradient, const Pose& step_length) const {
   Pose step = Pose::Zero();
   for (const Group& group : {kTranslation, kRotation, kFingers}) {
@@ -163,8 +163,7 @@ Pose SogTracker::AscentStep(const Pose& pose, const Pose& gradient, const Pose& 
     if (rms == 0) continue;
     for (int k = group.first; k < group.first + group.count; ++k) {
       const double g = gradient[k];
-      step[k] = std::copysign(step_length[k] * std::min(1.0, std::abs(g) / rms), g);
-      if (g == 0) step[k] = 0;
+      if (g != 0) step[k] = std::copysign(step_length[k] * std::min(1.0, std::abs(g) / rms), g);
     }
   }
   return ClampToLimits(model_, pose + step);

@@ -6,6 +6,7 @@
 #include <ifaddrs.h>
 #include <net/if.h>
 
+#include <algorithm>
 #include <cmath>
 #include <cstring>
 #include <map>
@@ -26,7 +27,7 @@ struct FakeRig::Fill {
 namespace {
 
 // A new client's images start from frame 0 again after this long without any image.
-constexpr long long kSessionGapNs = 1000000000LL;
+constexpr long long kSessionGapUs = 1000000LL;
 // How early a fake may wake before the multiple of its period that it sleeps for.
 constexpr long long kEarlyWakeUs = 200;
 
@@ -165,7 +166,7 @@ void FakeRigFill(void* arv_buffer, void* data, unsigned /*exposure*/, unsigned /
   // waits for the next multiple and is sent on the grid like every later one. A merely late
   // wake-up never waits: that would turn lateness into a lost image.
   const long long start_us = g_get_real_time();
-  if (start_us - previous_fill_us > std::max(kSessionGapNs / 1000, 2 * period_us)) {
+  if (start_us - previous_fill_us > std::max(kSessionGapUs, 2 * period_us)) {
     g_usleep(period_us - start_us % period_us);
   }
   long long slot = 0;
@@ -175,18 +176,17 @@ void FakeRigFill(void* arv_buffer, void* data, unsigned /*exposure*/, unsigned /
     // Read under the lock: a fake that read the clock and then waited for the lock could register
     // an older slot after another fake had already started the count from a newer one.
     const long long now_us = g_get_real_time();
+    const long long newest_fill_us = *std::max_element(rig->last_fill_us_.begin(), rig->last_fill_us_.end());
     rig->last_fill_us_[fill->camera] = now_us;
     // The wake-up can precede the multiple by microseconds (the sleep runs on the monotonic clock,
     // the multiple is on the real-time one): a little margin keeps it in its own slot.
     slot = (now_us + std::min(kEarlyWakeUs, period_us / 8)) / period_us;
-    const long long now_ns = now_us * 1000;
-    if (now_ns - rig->last_fill_ns_ > kSessionGapNs) {  // a new client
+    if (now_us - newest_fill_us > kSessionGapUs) {  // a new client
       rig->started_ = false;
       rig->seen_.assign(rig->seen_.size(), false);
       rig->last_slot_.assign(rig->last_slot_.size(), 0);
       rig->newest_slot_ = 0;
     }
-    rig->last_fill_ns_ = std::max(rig->last_fill_ns_, now_ns);
     // Never back in time: two images in one slot (a fake woken twice within one period) carry
     // the same frame and timestamp, and the client keeps one of them.
     slot = std::max(slot, rig->last_slot_[fill->camera]);

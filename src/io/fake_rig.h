@@ -73,7 +73,6 @@ class FakeRig {
   long long newest_slot_ = 0;         // the newest slot any camera has filled
   std::vector<long long> last_slot_;  // per camera, the slot of its last image
   std::vector<long long> last_fill_us_;  // per camera, when it last filled an image (real time)
-  long long last_fill_ns_ = 0;
   std::vector<long> served_;
 };
 
