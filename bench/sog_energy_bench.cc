@@ -1,6 +1,8 @@
 // One evaluation of the SoG similarity E_sim and its gradient (Sridhar et al.
 // 2013, Eq. 3-4) at the paper's sizes: 5 cameras x {500, 2000} image Gaussians
-// x 30 model Gaussians. The double CPU reference, the tracker's vectorised CPU
+// x 30 model Gaussians, and a tracked frame's: 300 image Gaussians and 165 background leaves
+// (SimilarityOptions::background_weight) per camera, as the synthetic sequences give after
+// KeepBackgroundNearForeground. The double CPU reference, the tracker's vectorised CPU
 // path (sog_energy_simd.cc) and the Vulkan shader (upload
 // + two dispatches + download, what a gradient step pays) side by side; the
 // Vulkan rows also report the GPU kernel time (kernel_us). Run:
@@ -31,7 +33,7 @@ struct Scene {
 // Image Gaussians over a 320x240 image, model Gaussians over its middle,
 // colours near a few palette colours (so that the colour term is neither always
 // 0 nor always 1).
-Scene RandomScene(int images_per_camera) {
+Scene RandomScene(int images_per_camera, int background_per_camera) {
   std::mt19937 rng(1);
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::normal_distribution<double> noise(0.0, 0.05);
@@ -50,6 +52,10 @@ Scene RandomScene(int images_per_camera) {
                                                         float(1 + 7 * u(rng)), float(hsv[0]),
                                                         float(hsv[1]), float(hsv[2])});
     }
+    for (int b = 0; b < background_per_camera; ++b) {
+      scene.images[c].background.push_back(
+          ImageGaussian{float(320 * u(rng)), float(240 * u(rng)), float(1 + 3 * u(rng)), 0, 0, 0});
+    }
     CameraSoG camera;
     camera.image = &scene.images[c];
     for (int j = 0; j < kModelGaussians; ++j) {
@@ -64,7 +70,7 @@ Scene RandomScene(int images_per_camera) {
 }
 
 void Run(benchmark::State& state, SimilarityEvaluator& evaluator) {
-  const Scene scene = RandomScene(static_cast<int>(state.range(0)));
+  const Scene scene = RandomScene(static_cast<int>(state.range(0)), static_cast<int>(state.range(1)));
   SimilarityResult result;
   evaluator.Evaluate(scene.cameras,
                      &result);  // buffers and recorded commands, outside the loop
@@ -77,7 +83,7 @@ void Run(benchmark::State& state, SimilarityEvaluator& evaluator) {
   if (evaluator.backend() == Backend::kVulkan) {
     state.counters["kernel_us"] = 1e3 * kernel_ms / static_cast<double>(state.iterations());
   }
-  state.SetItemsProcessed(state.iterations() * kCameras * state.range(0) * kModelGaussians);
+  state.SetItemsProcessed(state.iterations() * kCameras * (state.range(0) + state.range(1)) * kModelGaussians);
 }
 
 void BM_SogEnergyCpu(benchmark::State& state) {
@@ -100,9 +106,9 @@ void BM_SogEnergyVulkan(benchmark::State& state) {
   Run(state, *gpu_eval);
 }
 
-BENCHMARK(BM_SogEnergyCpu)->Arg(500)->Arg(2000)->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_SogEnergySimd)->Arg(500)->Arg(2000)->Unit(benchmark::kMicrosecond)->UseRealTime();
-BENCHMARK(BM_SogEnergyVulkan)->Arg(500)->Arg(2000)->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SogEnergyCpu)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SogEnergySimd)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SogEnergyVulkan)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace
 }  // namespace handtrack

@@ -17,6 +17,12 @@ energy:
   # 1: an image Gaussian's clamp is E_ii times the best colour similarity any model Gaussian
   # offers it (sog_energy.h, SimilarityOptions::colour_clamp); 0: E_ii, the paper's clamp.
   colour_clamp: 1
+  # Weight of the background term (sog_energy.h, SimilarityOptions::background_weight): model
+  # Gaussians over leaves that match the static background lower E_sim; 0 is the paper's energy.
+  background_weight: 0.25
+  # Background leaves farther than this (pixels) from every image Gaussian are left out
+  # (tracker_config.h); -1 keeps all.
+  background_reach_px: 32.
   # 1: the CPU backend evaluates in double precision (the reference) instead of the vectorised
   # single-precision path; slower, for checks.
   double_precision: 0

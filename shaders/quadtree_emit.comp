@@ -3,7 +3,8 @@
 // step 3 + local offset of step 2), so the output keeps the pyramid's order (coarsest level first,
 // raster order within a level) exactly as the CPU reference. Gaussian: 6 floats x, y, sigma, h,
 // s, v (ImageGaussian); mean = centre of the square clipped to the image, sigma =
-// sigma_per_size * its larger clipped side.
+// sigma_per_size * its larger clipped side. A background leaf (keep = 2) writes -sigma and no
+// colour: the host moves it to ImageSoG::background, keeping the order of each list.
 
 layout(local_size_x_id = 0) in;
 
@@ -37,6 +38,13 @@ void main() {
   precise float sigma = push.sigma_per_size * float(max(x1 - x0, y1 - y0));
   gaussians[out_base] = float(x0 + x1 - 1u) * 0.5;
   gaussians[out_base + 1u] = float(y0 + y1 - 1u) * 0.5;
+  if (keep[idx] == 2u) {
+    gaussians[out_base + 2u] = -sigma;
+    gaussians[out_base + 3u] = 0.0;
+    gaussians[out_base + 4u] = 0.0;
+    gaussians[out_base + 5u] = 0.0;
+    return;
+  }
   gaussians[out_base + 2u] = sigma;
   gaussians[out_base + 3u] = colour[3u * idx];
   gaussians[out_base + 4u] = colour[3u * idx + 1u];

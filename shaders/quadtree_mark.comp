@@ -2,8 +2,9 @@
 // Quadtree image SoG, step 2 of 4: which squares become Gaussians, and a workgroup-local prefix
 // sum of that choice (so that step 4 can write them compactly, in the array's order).
 // A square is a leaf when it is homogeneous (or of the finest level) and no strict ancestor is:
-// the top-down recursion stops at the first homogeneous square (image_sog_cpu.cc). A leaf is
-// kept unless the background image has the same colour over it. Mirrors image_sog_cpu.cc.
+// the top-down recursion stops at the first homogeneous square (image_sog_cpu.cc). Every leaf is
+// written: keep = 1 for an image Gaussian, 2 for a background leaf (the background image has the
+// same colour over it). Mirrors image_sog_cpu.cc.
 //
 // One invocation per square of the whole pyramid (coarsest level first, raster order within a
 // level); the linear index runs over a 2D grid of workgroups.
@@ -101,7 +102,7 @@ uint Decide(uint idx) {
   const float n = float((x1 - x0) * (y1 - y0));
   const uint base = idx * kStatCount;
   const vec3 c = MeanColour(base, n);
-  if (push.use_background != 0u && MatchesBackground(c, MeanColour(base + 6u, n))) return 0u;
+  if (push.use_background != 0u && MatchesBackground(c, MeanColour(base + 6u, n))) return 2u;
   colour[3u * idx] = c.x;
   colour[3u * idx + 1u] = c.y;
   colour[3u * idx + 2u] = c.z;
@@ -112,8 +113,9 @@ void main() {
   const uint group = gl_WorkGroupID.y * gl_NumWorkGroups.x + gl_WorkGroupID.x;
   const uint lid = gl_LocalInvocationID.x;
   const uint idx = group * gl_WorkGroupSize.x + lid;
-  const uint flag = Decide(idx);
-  if (idx < push.total) keep[idx] = flag;
+  const uint kind = Decide(idx);
+  if (idx < push.total) keep[idx] = kind;
+  const uint flag = kind != 0u ? 1u : 0u;
 
   // Inclusive Hillis-Steele scan of the flags in shared memory (integers: exact, any order).
   scan[lid] = flag;

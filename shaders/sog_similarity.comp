@@ -6,6 +6,8 @@
 //   E_ij = d(c_i, c_j) 2π σi²σj²/S exp(-D²/S),  S = σi² + σj²,  D² = |μi - μj|²      (Eq. 4)
 //   E_sim = Σ_cameras Σ_i min(Σ_j w_j E_ij, D_i E_ii),  E_ii = π σi²                  (Eq. 3)
 //   (D_i: the colour clamp's factor, src/generative/sog_energy.h; 1 for the paper's clamp)
+//   a background leaf b (sog_energy.h, background_weight w_b): -w_b Σ_j w_j G_bj, G the E of
+//   Eq. 4 with d = 1, never clamped, not in E_self
 //   unclamped i (Σ_j w_j E_ij < D_i E_ii): dE_ij/dμj = E_ij 2(μi - μj)/S,
 //                                      dE_ij/dσj = E_ij (2/σj - 2σj/S + 2σj D²/S²)
 //
@@ -26,13 +28,15 @@ layout(local_size_x_id = 0) in;
 //   [0, num_blocks)                 blocks:  (camera, first image Gaussian, count, 0)
 //   [num_blocks, +num_cameras)      cameras: (first block, block count, 0, 0)
 //   model_offset + 3(c M + j), +1, +2   model Gaussian j in camera c:
-//                                   (x_hi, y_hi, x_lo, y_lo), (σ, w, h_hi, s_hi),
+//                                   (x_hi, y_hi, x_lo, y_lo), (σ, a, h_hi, s_hi),
 //                                   (v_hi, h_lo, s_lo, v_lo); the mean and colour as two floats
 //                                   hi + lo (the host has them in double), so that μi - μj and
 //                                   c_i - c_j are accurate to the last bit of the difference
-//                                   (image means and colours are floats already);
-//                                   w = 0 for one that contributes nothing (invisible, σ <= 0)
-//   image_offset + 2k, + 1          image Gaussian k (cameras concatenated): (x, y, σ², h), (s, v, D, 0)
+//                                   (image means and colours are floats already); a = w 2π σ²,
+//                                   formed in double on the host (E_ij = a d σi²/S exp(-D²/S)),
+//                                   0 for one that contributes nothing (invisible, σ <= 0)
+//   image_offset + 2k, + 1          image Gaussian k (cameras concatenated): (x, y, σ², h), (s, v, D, b),
+//                                   b = 0, or -w_b for a background leaf (its colour then unused)
 layout(std430, binding = 0) readonly buffer Input { uvec4 words[]; };
 layout(std430, binding = 1) buffer Partials { float partials[]; };  // num_blocks rows
 layout(std430, binding = 2) writeonly buffer Result { float result[]; };  // num_cameras rows
@@ -102,6 +106,7 @@ struct ImageG {
   float sigma2;
   vec3 colour;
   float clamp_factor;  // D_i
+  float background;    // 0, or -w_b for a background leaf: its colour term for every model Gaussian
 };
 
 // w_j E_ij, and its derivatives with respect to (x_j, y_j, σj) in `grad`.
@@ -109,7 +114,7 @@ float PairEnergy(ImageG g, uint camera, uint j, out vec3 grad) {
   grad = vec3(0.0);
   const uint at = push.model_offset + 3u * (camera * push.model_count + j);
   const vec4 mean = uintBitsToFloat(words[at]);
-  const vec4 m = uintBitsToFloat(words[at + 1u]);  // (σ, w, h, s)
+  const vec4 m = uintBitsToFloat(words[at + 1u]);  // (σ, a = w 2π σ², h, s)
   if (m.y == 0.0) return 0.0;
   const vec2 e = (g.mean - mean.xy) - mean.zw;  // μi - μj
   const float d2 = dot(e, e);
@@ -117,12 +122,20 @@ float PairEnergy(ImageG g, uint camera, uint j, out vec3 grad) {
   const float sj2 = sigma * sigma;
   const float s = g.sigma2 + sj2;
   const float inv_s = 1.0 / s;
-  const float x = d2 * inv_s;
+  // x = D²/S refined (exp(-x) turns an error in x into x times it): the rounding errors of σj²
+  // (a fused multiply-add), of the sum (Fast2Sum, exact when σi² >= σj²) and of the quotient are
+  // corrected. Measured: the shader's largest gradient error on the CPU-vs-GPU scenes with
+  // background leaves 1.15e-4 -> 9.3e-5 (an exact TwoSum gave 1.26e-4: at this level the errors
+  // are a few float ulps of the largest component and move with any change of rounding).
+  precise float sj2_error = fma(sigma, sigma, -sj2);
+  precise float s_error = (g.sigma2 - s) + sj2 + sj2_error;  // S ≈ s + s_error
+  precise float x0 = d2 * inv_s;
+  precise float x = x0 + (fma(-x0, s, d2) - x0 * s_error) * inv_s;
   if (x > 104.0) return 0.0;  // exp(-x) is 0 in float (denormals included)
   const vec4 lo = uintBitsToFloat(words[at + 2u]);  // (v, h_lo, s_lo, v_lo)
-  const float d = ColourSimilarity(g.colour, vec3(m.zw, lo.x), lo.yzw);
+  const float d = g.background != 0.0 ? g.background : ColourSimilarity(g.colour, vec3(m.zw, lo.x), lo.yzw);
   if (d == 0.0) return 0.0;
-  const float energy = m.y * d * (2.0 * kPi) * (g.sigma2 * sj2 * inv_s) * ExpNeg(x);
+  const float energy = m.y * d * (g.sigma2 * inv_s) * ExpNeg(x);
   // 2/σj - 2σj/S + 2σj D²/S² rearranged without cancellation: 2 (σi² + σj² D²/S) / (σj S).
   const float sigma_factor = 2.0 * (g.sigma2 + sj2 * x) * inv_s / sigma;
   grad = energy * vec3(2.0 * e * inv_s, sigma_factor);
@@ -143,11 +156,11 @@ void BlockPartials(uint block) {
   const uvec4 b = words[block];
   const uint camera = b.x, t = gl_LocalInvocationID.x, row = block * RowStride();
   const bool in_block = t < b.z;
-  ImageG g = ImageG(vec2(0.0), 0.0, vec3(0.0), 0.0);
+  ImageG g = ImageG(vec2(0.0), 0.0, vec3(0.0), 0.0, 0.0);
   if (in_block) {
     const uint at = push.image_offset + 2u * (b.y + t);
     const vec4 p = uintBitsToFloat(words[at]), q = uintBitsToFloat(words[at + 1u]);
-    g = ImageG(p.xy, p.z, vec3(p.w, q.x, q.y), q.z);
+    g = ImageG(p.xy, p.z, vec3(p.w, q.x, q.y), q.z, q.w);
   }
   // With all model Gaussians in one chunk (the hand model's 30 are) every pair is evaluated once:
   // its energy and gradient terms together, the clamp applied when the chunk is reduced.
@@ -158,7 +171,8 @@ void BlockPartials(uint block) {
   if (in_block && !one_chunk) {
     for (uint j = 0u; j < push.model_count; ++j) sum += PairEnergy(g, camera, j, grad);
   }
-  const float e_ii = kPi * g.sigma2;
+  const bool background = g.background != 0.0;
+  const float e_ii = background ? 0.0 : kPi * g.sigma2;
   const float clamp = g.clamp_factor * e_ii;
   for (uint j0 = 0u; j0 == 0u || j0 < push.model_count; j0 += kModelsPerChunk) {
     // The chunk's model Gaussians only (a shorter last chunk, or fewer than fit): the slots of
@@ -177,7 +191,7 @@ void BlockPartials(uint block) {
     if (j0 == 0u) {
       // Equality counts as clamped: min() takes D_i E_ii and no gradient flows (as the CPU
       // reference).
-      const bool passes = in_block && sum < clamp;
+      const bool passes = in_block && (background || sum < clamp);
       flows[t] = passes ? 1u : 0u;
       terms[kEnergySlot * WG + t] = in_block ? (passes ? sum : clamp) : 0.0;
       terms[(kEnergySlot + 1u) * WG + t] = in_block ? e_ii : 0.0;

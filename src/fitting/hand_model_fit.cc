@@ -583,7 +583,13 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   const std::vector<cv::Mat> backgrounds = ReadBackgrounds(reader.dir().string(), reader.rig());
   std::vector<std::optional<Pose>> start;
   if (starts.empty()) {
-    start = TrackedStarts(reader, positions, base, detector, discriminative, tracker, backgrounds);
+    // The starts are tracked with the base model, a hand of another size by design; the
+    // tracker's background term (background_weight) charges such a model for overflowing the
+    // hand and shifts its poses. Measured: with it, the fits from depth of the 1.08 and shape-2
+    // hands left the bounds. So the starts are tracked with the paper's energy.
+    TrackerConfig starts_config = tracker;
+    starts_config.similarity.background_weight = 0;
+    start = TrackedStarts(reader, positions, base, detector, discriminative, starts_config, backgrounds);
   } else {
     start.assign(starts.begin(), starts.end());
   }
@@ -606,8 +612,13 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   // clamp, which the tracker uses to remove that pull, saturates them as soon as the model covers
   // them as it covers skin. Measured: with it, the fit from the true poses left a 1.08 hand at the
   // default size (no LM step was accepted).
+  // Nor does it have the tracker's background term (background_weight): the fit's free-space
+  // term already keeps the model off the background, from depth, and the background term also
+  // charges every Gaussian for its own tails beyond the silhouette, a pull on the sizes the fit is
+  // there to find. Measured: with it, the 1.15 and shape-1 hands' bone lengths left the 5 % bound.
   TrackerConfig fit_config = tracker;
   fit_config.similarity.colour_clamp = false;
+  fit_config.similarity.background_weight = 0;
   JointFit fit(base, reader.rig(), fit_config, backgrounds, &frames, options);
   // The overall size is the fit's widest basin: a hand started at the wrong size settles with
   // its fingers stretched or shrunk to make up for it. So start at a few sizes and go on from

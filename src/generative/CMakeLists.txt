@@ -4,6 +4,7 @@ add_library(handtrack_generative STATIC
   hsv_image.cc
   colour_similarity.cc
   colour_table.cc
+  image_sog.cc
   image_sog_cpu.cc
   image_sog_vulkan.cc
   sog_energy_cpu.cc

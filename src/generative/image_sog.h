@@ -26,7 +26,19 @@ struct ImageGaussian {
 struct ImageSoG {
   int width = 0, height = 0;
   std::vector<ImageGaussian> gaussians;  // in a deterministic order (see QuadtreeBuilder)
+  // The leaves dropped because they match the static background, in the same order; only their
+  // mean and sigma are meaningful (colours 0). They tell the energy where the hand is not
+  // (SimilarityOptions::background_weight). Empty without a background image.
+  std::vector<ImageGaussian> background;
 };
+
+// Keeps only the background leaves whose square lies within `reach_px` of some leaf in
+// `gaussians` (the hand and whatever else is not background): only those can meet a model
+// Gaussian that strays off the hand during one frame's optimisation, and the far ones would cost
+// as much to evaluate as the hand's. Depends on the image alone, so every start pose of a frame
+// sees the same energy. reach_px < 0 keeps all.
+void KeepBackgroundNearForeground(double reach_px, ImageSoG* sog);
+
 
 // Thresholds of the quadtree clustering; read from config/tracker.yaml (section image_sog).
 struct QuadtreeOptions {

@@ -12,7 +12,8 @@
 // square in OpenCV pixel coordinates ((x0 + x1 - 1) / 2), sigma = sigma_per_size times the
 // larger side of the clipped square, colour = mean (s, v) and circular mean hue. With a
 // background image, a leaf whose colour is within background_threshold (HSV distance of
-// sog_energy.h) of the background's mean colour over the same square is dropped.
+// sog_energy.h) of the background's mean colour over the same square is dropped from the
+// image's Gaussians and kept, with its mean and sigma, among its background leaves.
 //
 // HOW, so that the GPU gets bit-identical decisions. The recursion above is computed bottom-up
 // like the shaders do: per-square sums (image_sog_internal.h: Stat) for the min_size squares by
@@ -258,6 +259,7 @@ class CpuQuadtreeBuilder final : public QuadtreeBuilder {
     out->width = g.width;
     out->height = g.height;
     out->gaussians.clear();
+    out->background.clear();
     for (int level = g.top(); level >= 0; --level) EmitLevel(g, level, use_bg, out);
   }
 
@@ -392,10 +394,11 @@ class CpuQuadtreeBuilder final : public QuadtreeBuilder {
         const float n = PixelCount(g, level, i, j);
         float colour[3];
         MeanColour(q, quadtree::kSumCosHue, n, colour);
+        bool background = false;
         if (use_bg) {
           float bg[3];
           MeanColour(q, quadtree::kBgSumCosHue, n, bg);
-          if (MatchesBackground(colour, bg, params_)) continue;
+          background = MatchesBackground(colour, bg, params_);
         }
         int x0, y0, x1, y1;
         SquareRect(g, level, i, j, &x0, &y0, &x1, &y1);
@@ -403,6 +406,10 @@ class CpuQuadtreeBuilder final : public QuadtreeBuilder {
         gauss.x = static_cast<float>(x0 + x1 - 1) * 0.5f;
         gauss.y = static_cast<float>(y0 + y1 - 1) * 0.5f;
         gauss.sigma = params_.sigma_per_size * static_cast<float>(std::max(x1 - x0, y1 - y0));
+        if (background) {
+          out->background.push_back(gauss);  // where the hand is not: position and size only
+          continue;
+        }
         gauss.h = colour[0];
         gauss.s = colour[1];
         gauss.v = colour[2];

@@ -5,7 +5,8 @@
 //                              while an image's background differs from the one last summed)
 //   quadtree_mark.comp         per square of the pyramid: leaf? kept (background)? + local scan
 //   quadtree_scan_blocks.comp  one workgroup: exclusive scan of the per-workgroup counts
-//   quadtree_emit.comp         each kept leaf writes its Gaussian at its rank
+//   quadtree_emit.comp         each leaf writes its Gaussian at its rank (a background leaf
+//                              with a negative sigma, for ImageSoG::background)
 // Ranks come from an integer prefix sum over the pyramid array (coarsest level first, raster
 // order within a level), so the output order equals the CPU reference's, without sorting.
 #include <algorithm>
@@ -171,9 +172,20 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
       ImageSoG* out = jobs[k].out;
       out->width = slot.width;
       out->height = slot.height;
-      out->gaussians.resize(count);
+      leaves_.resize(count);
       static_assert(sizeof(ImageGaussian) == 6 * sizeof(float), "ImageGaussian must be 6 packed floats");
-      if (count > 0) slot.gaussians->Download(out->gaussians.data(), count * sizeof(ImageGaussian));
+      if (count > 0) slot.gaussians->Download(leaves_.data(), count * sizeof(ImageGaussian));
+      // quadtree_emit.comp marks background leaves by a negative sigma.
+      out->gaussians.clear();
+      out->background.clear();
+      for (ImageGaussian g : leaves_) {
+        if (g.sigma < 0) {
+          g.sigma = -g.sigma;
+          out->background.push_back(g);
+        } else {
+          out->gaussians.push_back(g);
+        }
+      }
     }
   }
 
@@ -337,6 +349,7 @@ class VulkanQuadtreeBuilder final : public QuadtreeBuilder {
   int levels_;
   uint32_t scan_workgroup_;
   gpu::Kernel reduce_, mark_, scan_, emit_, hsv_;
+  std::vector<ImageGaussian> leaves_;  // scratch: one image's leaves as emitted
   std::vector<Slot> slots_;
   gpu::Sequence sequence_;
   std::vector<Recorded> recorded_;  // empty: nothing valid recorded

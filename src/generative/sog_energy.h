@@ -46,6 +46,18 @@ struct SimilarityOptions {
   // toward the cameras (a nearer hand projects larger) and along the forearm, several mm even
   // from the true pose on the synthetic sequences. The clamp depends on colours only, never on Θ.
   bool colour_clamp = true;
+  // Weight w_b of the background term: E_sim becomes Σ_i min(Σ_j w_j E_ij, D_i E_ii) - w_b E_bg,
+  // E_bg = Σ_b Σ_j w_j G_bj over the image's background leaves b (ImageSoG::background), G_bj the
+  // overlap of Eq. 4 without its colour term. The paper has no such term (0 restores it): there a
+  // model Gaussian over the static background costs nothing, because the background's leaves are
+  // dropped, so model parts that the image cannot place (fingers curled over the palm, whose
+  // leaves the palm's Gaussians already saturate) drift off the hand freely, and started at the
+  // true pose the optimiser moved the palm 10-25 mm on the synthetic flexex1 (held for 30 frames,
+  // frames 0, 30 and 100: mean error 9.5, 29.1, 19.3 mm; with 0.25: 7.0, 28.1, 8.3 mm).
+  // 0.25 of 0.1-4 (sog, seed 1): heavier weights lose the fingers after a fist. On the seven
+  // procedural sequences sog went from 15.5 to 10.3 mm (seed 2, never used to choose: 15.3 to
+  // 11.2); on the Dexter 1 replays from 10.5 to 12.0 mm, while hybrid went from 8.2 to 6.3 mm.
+  double background_weight = 0.25;
   // The CPU backend's evaluator: false, the vectorised single-precision path (within 1e-4 of the
   // reference, several times faster); true, the double-precision reference (finite-difference
   // checks, and whoever wants the exact sums).
@@ -58,13 +70,15 @@ struct Gradient2D {
 };
 
 struct SimilarityResult {
-  // E_sim = Σ_cameras Σ_i min(Σ_j w_j E_ij, D_i E_ii)  (Sridhar et al. 2013, Eq. 3; Stoll et al.
-  // 2011) with E_ij = d(c_i, c_j) 2π σi²σj²/(σi²+σj²) exp(-|μi-μj|²/(σi²+σj²))  (Eq. 4),
-  // E_ii = π σi² (an image Gaussian's overlap with itself), and D_i = max_j d(c_i, c_j) with
-  // SimilarityOptions::colour_clamp, else 1 (the paper).
+  // E_sim = Σ_cameras [Σ_i min(Σ_j w_j E_ij, D_i E_ii) - w_b Σ_b Σ_j w_j G_bj]  (Sridhar et al.
+  // 2013, Eq. 3; Stoll et al. 2011) with E_ij = d(c_i, c_j) G_ij,
+  // G_ij = 2π σi²σj²/(σi²+σj²) exp(-|μi-μj|²/(σi²+σj²))  (Eq. 4), E_ii = π σi² (an image
+  // Gaussian's overlap with itself), D_i = max_j d(c_i, c_j) with SimilarityOptions::colour_clamp,
+  // else 1 (the paper), and b the background leaves, weighted by w_b =
+  // SimilarityOptions::background_weight (0: the paper).
   double e_sim = 0;
-  // Σ_cameras Σ_i E_ii: the normaliser (Stoll et al.): e_sim / e_self is in [0, 1] and
-  // comparable across frames and cameras.
+  // Σ_cameras Σ_i E_ii over the image Gaussians (not the background leaves): the normaliser
+  // (Stoll et al.): e_sim / e_self is at most 1 and comparable across frames and cameras.
   double e_self = 0;
   std::vector<std::vector<Gradient2D>> gradient;  // [camera][model gaussian], of e_sim (unnormalised)
 };

@@ -10,7 +10,8 @@
 //   dE_ij/dμj = E_ij 2(μi - μj)/S
 //   dE_ij/dσj = E_ij (2/σj - 2σj/S + 2σj D²/S²)
 // otherwise (clamped, equality included) image Gaussian i passes no gradient at all. The colour
-// term d does not depend on geometry. Invisible model Gaussians, and those with σ <= 0 or w = 0,
+// term d does not depend on geometry. A background leaf b adds -w_b w_j G_bj (E_bj with d = 1,
+// never clamped) and its derivatives. Invisible model Gaussians, and those with σ <= 0 or w = 0,
 // contribute nothing and get a zero gradient. A camera without an image SoG (image == nullptr)
 // counts as one without image Gaussians.
 #include <cmath>
@@ -44,6 +45,27 @@ struct PairTerm {
 
 bool Contributes(const ProjectedModelGaussian& m) {
   return m.visible && m.sigma > 0 && m.weight != 0;
+}
+
+// -w_b Σ_b Σ_j w_j G_bj over the camera's background leaves, and its gradient.
+void AddBackgroundTerm(const CameraSoG& camera, double background_weight, CameraResult* r) {
+  for (const ImageGaussian& g : camera.image->background) {
+    const double si2 = double(g.sigma) * g.sigma;
+    for (size_t j = 0; j < camera.model.size(); ++j) {
+      const ProjectedModelGaussian& mg = camera.model[j];
+      if (!Contributes(mg)) continue;
+      const double sj2 = mg.sigma * mg.sigma;
+      const double s = si2 + sj2;
+      const double ex = g.x - mg.x, ey = g.y - mg.y;
+      const double d2 = ex * ex + ey * ey;
+      if (d2 / s > kExpUnderflow) continue;
+      const double e = -background_weight * mg.weight * 2.0 * std::numbers::pi * si2 * sj2 / s * std::exp(-d2 / s);
+      r->e_sim += e;
+      r->gradient[j].dx += e * 2.0 * ex / s;
+      r->gradient[j].dy += e * 2.0 * ey / s;
+      r->gradient[j].dsigma += e * (2.0 / mg.sigma - 2.0 * mg.sigma / s + 2.0 * mg.sigma * d2 / (s * s));
+    }
+  }
 }
 
 // Eq. 3 for one camera, with the gradient of every model Gaussian.
@@ -89,6 +111,7 @@ CameraResult EvaluateCamera(const CameraSoG& camera, const SimilarityOptions& op
       r.e_sim += clamp;
     }
   }
+  if (options.background_weight != 0) AddBackgroundTerm(camera, options.background_weight, &r);
   return r;
 }
 
@@ -105,7 +128,7 @@ class CpuSimilarityEvaluator final : public SimilarityEvaluator {
     std::vector<CameraResult> per_camera(cameras.size());
     size_t pairs = 0;
     for (const CameraSoG& c : cameras)
-      pairs += c.model.size() * (c.image ? c.image->gaussians.size() : 0);
+      pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
     const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
     auto run = [&](size_t begin, size_t end) {
       for (size_t c = begin; c < end; ++c) per_camera[c] = EvaluateCamera(cameras[c], options_);

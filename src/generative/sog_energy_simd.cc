@@ -11,7 +11,9 @@
 //   expf and a handful of multiply-adds;
 // - the pairs' terms are kept in small arrays and only added to the gradient when i is not
 //   clamped (Eq. 3), as in the reference;
-// - the colour clamp's D_i (sog_energy.h) is the largest entry of i's row of that table.
+// - the colour clamp's D_i (sog_energy.h) is the largest entry of i's row of that table;
+// - a background leaf is a pair term whose colour factor is -w_b for every model Gaussian, never
+//   clamped.
 // Sums run in a fixed order (image Gaussians in quadtree order, cameras in rig order), so the
 // result is reproducible run to run.
 #include <algorithm>
@@ -47,6 +49,7 @@ struct CameraWork {
   ModelArrays model;
   ColourTable colour_d;  // d(c_i, c_u) per image Gaussian i and distinct model colour u
   std::vector<float> d, e, inv_s, ex, ey;
+  std::vector<float> background_d;  // -w_b for every model Gaussian
   std::vector<double> gx, gy, gs;
   double e_sim = 0, e_self = 0;
 };
@@ -165,6 +168,15 @@ void EvaluateCamera(const ImageSoG* image, const SimilarityOptions& options, Cam
     AddPairGradients(g.sigma * g.sigma, m, w->e.data(), w->inv_s.data(), w->ex.data(), w->ey.data(), w->gx.data(),
                      w->gy.data(), w->gs.data());
   }
+  if (options.background_weight == 0 || m.count == 0) return;
+  w->background_d.assign(n, static_cast<float>(-options.background_weight));
+  for (const ImageGaussian& g : image->background) {
+    const float si2 = g.sigma * g.sigma;
+    w->e_sim += PairTerms(g.x, g.y, si2, m, w->background_d.data(), w->e.data(), w->inv_s.data(), w->ex.data(),
+                          w->ey.data());
+    AddPairGradients(si2, m, w->e.data(), w->inv_s.data(), w->ex.data(), w->ey.data(), w->gx.data(), w->gy.data(),
+                     w->gs.data());
+  }
 }
 
 class SimdSimilarityEvaluator final : public SimilarityEvaluator {
@@ -176,7 +188,9 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
   void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
     work_.resize(cameras.size());
     size_t pairs = 0;
-    for (const CameraSoG& c : cameras) pairs += c.model.size() * (c.image ? c.image->gaussians.size() : 0);
+    for (const CameraSoG& c : cameras) {
+      pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
+    }
     auto run = [&](size_t begin, size_t end) {
       for (size_t c = begin; c < end; ++c) {
         CameraWork& w = work_[c];

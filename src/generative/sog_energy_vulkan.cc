@@ -4,7 +4,8 @@
 //   [E_sim of the camera, E_self of the camera, (dx, dy, dσ) of each model Gaussian].
 // Buffers grow and are kept between calls; the command buffer is re-recorded only when the number
 // of blocks, cameras or model Gaussians changes. The colour clamp's D_i (sog_energy.h) comes from
-// the host with each image Gaussian, computed once per image and model colours.
+// the host with each image Gaussian, computed once per image and model colours; a camera's
+// background leaves follow its image Gaussians, each flagged with -w_b.
 #include <algorithm>
 #include <cmath>
 #include <cstring>
@@ -62,8 +63,10 @@ Word Floats(double a, double b, double c, double d) {
   return w;
 }
 
-size_t ImageCount(const CameraSoG& camera) {
-  return camera.image ? camera.image->gaussians.size() : 0;
+// Image Gaussians, then (with the background term) background leaves.
+size_t ImageCount(const CameraSoG& camera, const SimilarityOptions& options) {
+  if (camera.image == nullptr) return 0;
+  return camera.image->gaussians.size() + (options.background_weight != 0 ? camera.image->background.size() : 0);
 }
 
 bool Contributes(const ProjectedModelGaussian& m) {
@@ -149,8 +152,8 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     uint32_t blocks = 0;
     for (const CameraSoG& c : cameras) {
       model_count = std::max(model_count, c.model.size());
-      images += ImageCount(c);
-      blocks += static_cast<uint32_t>((ImageCount(c) + kWorkgroupSize - 1) / kWorkgroupSize);
+      images += ImageCount(c, options_);
+      blocks += static_cast<uint32_t>((ImageCount(c, options_) + kWorkgroupSize - 1) / kWorkgroupSize);
     }
     push_.num_blocks = blocks;
     push_.num_cameras = static_cast<uint32_t>(cameras.size());
@@ -167,7 +170,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     words_.reserve(push_.image_offset + 2 * images);
     uint32_t first_image = 0;
     for (uint32_t c = 0; c < cameras.size(); ++c) {  // blocks
-      const uint32_t n = static_cast<uint32_t>(ImageCount(cameras[c]));
+      const uint32_t n = static_cast<uint32_t>(ImageCount(cameras[c], options_));
       for (uint32_t start = 0; start < n; start += kWorkgroupSize) {
         words_.push_back(Uints(c, first_image + start, std::min(kWorkgroupSize, n - start)));
       }
@@ -176,7 +179,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     uint32_t first_block = 0;
     for (const CameraSoG& c : cameras) {  // cameras
       const uint32_t n =
-          static_cast<uint32_t>((ImageCount(c) + kWorkgroupSize - 1) / kWorkgroupSize);
+          static_cast<uint32_t>((ImageCount(c, options_) + kWorkgroupSize - 1) / kWorkgroupSize);
       words_.push_back(Uints(first_block, n));
       first_block += n;
     }
@@ -190,7 +193,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
           const auto [h_hi, h_lo] = HiLo(m.h);
           const auto [s_hi, s_lo] = HiLo(m.s);
           const auto [v_hi, v_lo] = HiLo(m.v);
-          words_.push_back(Floats(m.sigma, m.weight, h_hi, s_hi));
+          words_.push_back(Floats(m.sigma, m.weight * 2.0 * M_PI * m.sigma * m.sigma, h_hi, s_hi));
           words_.push_back(Floats(v_hi, h_lo, s_lo, v_lo));
         } else {
           words_.push_back(Floats(0, 0, 0, 0));
@@ -215,6 +218,11 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
         const float factor = options_.colour_clamp ? table.RowMax(i) : 1.0f;
         words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, g.h));
         words_.push_back(Floats(g.s, g.v, factor, 0));
+      }
+      if (options_.background_weight == 0) continue;
+      for (const ImageGaussian& g : cameras[c].image->background) {
+        words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, 0));
+        words_.push_back(Floats(0, 0, 0, -options_.background_weight));
       }
     }
   }

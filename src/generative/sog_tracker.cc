@@ -89,6 +89,7 @@ void SogTracker::SetImages(const FrameSet& frame) {
                          (c >= frame.rgb_present.size() || frame.rgb_present[c]);
     if (!present) {
       sog.gaussians.clear();  // a missing camera contributes nothing this frame
+      sog.background.clear();
       continue;
     }
     const Camera& cam = rig_.cameras[cameras_[c]];
@@ -114,6 +115,7 @@ void SogTracker::SetImages(const FrameSet& frame) {
     quadtree_->BuildFromBgr(batch);
     times_.image_sog_ms += MsSince(t0);
   }
+  for (ImageSoG& sog : image_sogs_) KeepBackgroundNearForeground(config_.background_reach_px, &sog);
 }
 
 void SogTracker::SetImageSoGs(const std::vector<ImageSoG>& sogs) {
@@ -123,6 +125,7 @@ void SogTracker::SetImageSoGs(const std::vector<ImageSoG>& sogs) {
   }
   times_ = SogStageTimes{};
   image_sogs_ = sogs;
+  for (ImageSoG& sog : image_sogs_) KeepBackgroundNearForeground(config_.background_reach_px, &sog);
 }
 
 int SogTracker::ImageGaussianCount() const {

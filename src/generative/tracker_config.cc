@@ -64,6 +64,8 @@ TrackerConfig ParseTrackerConfig(std::string_view text, const std::string& sourc
   e.Read("colour_radius", &c.similarity.colour_radius, 1e-6);
   e.Read("hue_weight", &c.similarity.hue_weight, 0.0);
   e.Read("colour_clamp", &c.similarity.colour_clamp);
+  e.Read("background_weight", &c.similarity.background_weight, 0.0);
+  e.Read("background_reach_px", &c.background_reach_px, -1.0);
   e.Read("double_precision", &c.similarity.double_precision);
   SectionReader o(fs, "optimiser", source);
   OptimiserOptions& p = c.optimiser;

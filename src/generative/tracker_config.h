@@ -45,6 +45,11 @@ struct ForearmOptions {
 struct TrackerConfig {
   QuadtreeOptions quadtree;
   SimilarityOptions similarity;
+  // Background leaves farther than this from every image Gaussian are left out of the energy
+  // (KeepBackgroundNearForeground; -1 keeps all). 32 px is about a finger's length at the
+  // synthetic rig's working distance: as far as a model part strays off the hand in one frame.
+  // Far leaves are most of the background's and change the pose by nothing measurable.
+  double background_reach_px = 32.0;
   OptimiserOptions optimiser;
   ForearmOptions forearm;
 };

@@ -122,6 +122,8 @@ TEST(CpuQuadtree, BackgroundEqualToImageGivesNoLeaves) {
   EXPECT_EQ(BuildCpu(hsv, hsv).gaussians.size(), 0u);
 }
 
+// The three quadrants that match the background become background leaves, in the output's order,
+// with their squares' means and sigmas; without a background image there are none.
 TEST(CpuQuadtree, BackgroundDifferingInOneQuadrantLeavesOnlyThere) {
   QuadtreeOptions o;
   o.root_size = 64;
@@ -133,6 +135,38 @@ TEST(CpuQuadtree, BackgroundDifferingInOneQuadrantLeavesOnlyThere) {
   EXPECT_FLOAT_EQ(sog.gaussians[0].x, 47.5f);
   EXPECT_FLOAT_EQ(sog.gaussians[0].y, 47.5f);
   EXPECT_FLOAT_EQ(sog.gaussians[0].sigma, 16.0f);
+  ASSERT_EQ(sog.background.size(), 3u);
+  const float expected[3][2] = {{15.5f, 15.5f}, {47.5f, 15.5f}, {15.5f, 47.5f}};
+  for (int k = 0; k < 3; ++k) {
+    EXPECT_FLOAT_EQ(sog.background[k].x, expected[k][0]);
+    EXPECT_FLOAT_EQ(sog.background[k].y, expected[k][1]);
+    EXPECT_FLOAT_EQ(sog.background[k].sigma, 16.0f);
+    EXPECT_EQ(sog.background[k].h + sog.background[k].s + sog.background[k].v, 0.0f);
+  }
+  EXPECT_TRUE(BuildCpu(hsv, cv::Mat(), o).background.empty());
+  EXPECT_EQ(BuildCpu(hsv, hsv, o).background.size(), BuildCpu(hsv, cv::Mat(), o).gaussians.size());
+}
+
+// A background leaf is kept when its square is within reach of some image Gaussian's square
+// (per axis), whatever the count of either; reach < 0 keeps all.
+TEST(KeepBackgroundNearForeground, KeepsTheLeavesWithinReach) {
+  ImageSoG sog;
+  sog.gaussians = {ImageGaussian{100, 100, 2, 0.1f, 0.5f, 0.5f}};  // the square [98, 102)
+  // Squares of side 4 whose gap to it along x is 0, 10, 10.5 and 40 px; one diagonal.
+  for (const float x : {104.0f, 114.0f, 114.5f, 144.0f}) sog.background.push_back(ImageGaussian{x, 100, 2, 0, 0, 0});
+  sog.background.push_back(ImageGaussian{114, 114, 2, 0, 0, 0});
+  ImageSoG all = sog;
+  KeepBackgroundNearForeground(-1, &all);
+  EXPECT_EQ(all.background.size(), 5u);
+  KeepBackgroundNearForeground(10, &sog);
+  ASSERT_EQ(sog.background.size(), 3u);
+  EXPECT_EQ(sog.background[0].x, 104.0f);
+  EXPECT_EQ(sog.background[1].x, 114.0f);
+  EXPECT_EQ(sog.background[2].y, 114.0f);  // 10 px off along both axes: within reach of both
+  ImageSoG empty_hand;
+  empty_hand.background = all.background;
+  KeepBackgroundNearForeground(1000, &empty_hand);  // nothing of the hand: nothing to be near
+  EXPECT_TRUE(empty_hand.background.empty());
 }
 
 TEST(CpuQuadtree, FloatBackgroundTestAgreesWithHsvDistance) {
@@ -272,6 +306,17 @@ void ExpectSame(const ImageSoG& a, const ImageSoG& b, const std::string& what) {
     ASSERT_NEAR(p.s, q.s, 1e-5) << what << " #" << k;
     ASSERT_NEAR(p.v, q.v, 1e-5) << what << " #" << k;
   }
+  // The background leaves: the same squares in the same order (positions are exact integers and
+  // halves, sigmas a product of them), colours 0.
+  ASSERT_EQ(a.background.size(), b.background.size()) << what << " (background leaves)";
+  for (size_t k = 0; k < a.background.size(); ++k) {
+    const ImageGaussian &p = a.background[k], &q = b.background[k];
+    ASSERT_EQ(p.x, q.x) << what << " background #" << k;
+    ASSERT_EQ(p.y, q.y) << what << " background #" << k;
+    ASSERT_EQ(p.sigma, q.sigma) << what << " background #" << k;
+    ASSERT_GT(q.sigma, 0.0f) << what << " background #" << k;
+    ASSERT_EQ(q.h + q.s + q.v, 0.0f) << what << " background #" << k;
+  }
   // Stronger than the acceptance, and what the shared float arithmetic is for: on lavapipe
   // (exact division) the two are bit-identical.
   const bool identical = a.gaussians.empty() || std::memcmp(a.gaussians.data(), b.gaussians.data(),
@@ -355,6 +400,7 @@ TEST_F(VulkanQuadtreeTest, MatchesCpuOnARenderedHand) {
     gpu->Build(image, background, &y);
     gpu->BuildFromBgr(frame.rgb[c], background, &z);  // the tracker's call: HSV on the device
     EXPECT_GT(x.gaussians.size(), 100u);
+    EXPECT_GT(x.background.size(), 100u);
     ExpectSame(x, y, "camera " + std::to_string(c));
     ExpectSame(x, z, "camera " + std::to_string(c) + " from BGR");
     ++cameras;

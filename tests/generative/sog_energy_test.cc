@@ -62,7 +62,10 @@ Colour NearPalette(std::mt19937& rng, const std::vector<Colour>& palette) {
   return {h, clamp01(p.s + noise(rng)), clamp01(p.v + noise(rng))};
 }
 
-Scene RandomScene(std::mt19937& rng, int cameras, int images_per_camera, int models) {
+// With `background_per_camera` > 0, that many background leaves (ImageSoG::background) per
+// camera right of x = 200 and the image Gaussians left of it: as a quadtree's, the two kinds never
+// cover the same pixels, and the model Gaussians near x = 200 sit on the silhouette.
+Scene RandomScene(std::mt19937& rng, int cameras, int images_per_camera, int models, int background_per_camera = 0) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   std::vector<Colour> palette;
   for (int k = 0; k < 4; ++k) palette.push_back({u(rng), 0.3 + 0.6 * u(rng), 0.3 + 0.6 * u(rng)});
@@ -77,9 +80,14 @@ Scene RandomScene(std::mt19937& rng, int cameras, int images_per_camera, int mod
     const int n = images_per_camera == 0 ? 0 : std::max(0, images_per_camera + (c % 3) * 37 - 37);
     for (int i = 0; i < n; ++i) {
       const Colour col = NearPalette(rng, palette);
-      image.gaussians.push_back(ImageGaussian{float(40 + 240 * u(rng)), float(30 + 180 * u(rng)),
+      const double x = background_per_camera > 0 ? 40 + 160 * u(rng) : 40 + 240 * u(rng);
+      image.gaussians.push_back(ImageGaussian{float(x), float(30 + 180 * u(rng)),
                                               float(1 + 7 * u(rng)), float(col.h), float(col.s),
                                               float(col.v)});
+    }
+    for (int b = 0; b < background_per_camera; ++b) {
+      image.background.push_back(ImageGaussian{float(200 + 100 * u(rng)), float(30 + 180 * u(rng)),
+                                               float(1 + 7 * u(rng)), 0, 0, 0});
     }
   }
   for (int c = 0; c < cameras; ++c) {
@@ -99,7 +107,8 @@ Scene RandomScene(std::mt19937& rng, int cameras, int images_per_camera, int mod
 // An independent, naive double evaluation of one camera's Eq. 3 (no skipping of
 // any pair), with for each image Gaussian whether it is clamped and how close
 // it is to the clamp, relative. The clamp is D_i E_ii, D_i the best colour similarity of the
-// camera's model Gaussians under options.colour_clamp, else 1.
+// camera's model Gaussians under options.colour_clamp, else 1. Background leaves add
+// -w_b Σ_j w_j G_bj, never clamped.
 struct NaiveCamera {
   double e_sim = 0;
   std::vector<bool> clamped;
@@ -126,6 +135,15 @@ NaiveCamera NaiveCameraEnergy(const CameraSoG& camera, const SimilarityOptions& 
     r.e_sim += std::min(sum, e_ii);
     r.clamped.push_back(!(sum < e_ii));
     if (e_ii > 0) r.min_margin = std::min(r.min_margin, std::fabs(sum - e_ii) / e_ii);
+  }
+  for (const ImageGaussian& b : camera.image->background) {
+    const double si2 = double(b.sigma) * b.sigma;
+    for (const ProjectedModelGaussian& m : camera.model) {
+      if (!m.visible) continue;
+      const double s = si2 + m.sigma * m.sigma;
+      const double d2 = (b.x - m.x) * (b.x - m.x) + (b.y - m.y) * (b.y - m.y);
+      r.e_sim -= options.background_weight * m.weight * 2 * kPi * si2 * m.sigma * m.sigma / s * std::exp(-d2 / s);
+    }
   }
   return r;
 }
@@ -301,6 +319,43 @@ TEST(CpuSimilarity, EmptyCamerasAndInvisibleGaussians) {
   EXPECT_GT(r.e_sim, 0.0);
 }
 
+// One background leaf on one model Gaussian, equal means and sigmas: G = π σ², so E_sim =
+// -w_b w π σ² and dE/dσj = E / σ, as for an image Gaussian; E_self counts no background leaf.
+// With w_b = 0 the leaf changes nothing (the paper's energy).
+void ExpectBackgroundByHand(SimilarityEvaluator* eval, double tolerance) {
+  PairCase p = EqualMeansAndSigmas(3.0, 0.5, 0.2);
+  p.image.background = p.image.gaussians;
+  p.image.gaussians.clear();
+  SimilarityResult r;
+  eval->Evaluate(p.cameras, &r);
+  const double e = -SimilarityOptions().background_weight * 0.5 * kPi * 9.0;
+  EXPECT_NEAR(r.e_sim, e, tolerance * std::fabs(e));
+  EXPECT_EQ(r.e_self, 0.0);
+  EXPECT_NEAR(r.gradient[0][0].dsigma, e / 3.0, tolerance * std::fabs(e));
+  EXPECT_NEAR(r.gradient[0][0].dx, 0.0, 1e-12);
+  // Moved 2 px right of the leaf, the model Gaussian is pushed further right (dE/dx > 0).
+  p.cameras[0].model[0].x += 2;
+  eval->Evaluate(p.cameras, &r);
+  EXPECT_GT(r.gradient[0][0].dx, 0.0);
+  EXPECT_LT(r.e_sim, 0.0);
+}
+
+TEST(CpuSimilarity, BackgroundLeafByHand) {
+  ASSERT_GT(SimilarityOptions().background_weight, 0.0);
+  ExpectBackgroundByHand(MakeCpuSimilarityEvaluator({}).get(), 1e-12);
+  ExpectBackgroundByHand(MakeSimdSimilarityEvaluator({}).get(), 1e-5);
+  SimilarityOptions paper;
+  paper.background_weight = 0;
+  std::mt19937 rng(3);
+  Scene with = RandomScene(rng, 2, 300, 12, 100);
+  SimilarityResult a, b;
+  MakeCpuSimilarityEvaluator(paper)->Evaluate(with.cameras, &a);
+  for (ImageSoG& image : with.images) image.background.clear();
+  MakeCpuSimilarityEvaluator(paper)->Evaluate(with.cameras, &b);
+  EXPECT_EQ(a.e_sim, b.e_sim);
+  EXPECT_EQ(a.gradient[1][5].dx, b.gradient[1][5].dx);
+}
+
 // NarrowColours() with the paper's clamp E_ii instead of the colour clamp.
 SimilarityOptions PaperClamp(SimilarityOptions o = NarrowColours()) {
   o.colour_clamp = false;
@@ -318,7 +373,7 @@ TEST_P(CpuSimilarityClamps, GradientMatchesFiniteDifferences) {
   int skipped = 0;
   constexpr double kStep = 1e-4;  // pixels, for x, y and sigma alike
   for (int s = 0; s < 12; ++s) {
-    Scene scene = RandomScene(rng, 1 + s % 3, 150 + 20 * s, 12);
+    Scene scene = RandomScene(rng, 1 + s % 3, 150 + 20 * s, 12, 10 * (s % 4));
     MoveAwayFromClamp(&scene, options, 1e-3);
     SimilarityResult r;
     cpu->Evaluate(scene.cameras, &r);
@@ -413,7 +468,9 @@ void CompareOverRandomScenes(SimilarityEvaluator* test, const SimilarityOptions&
       for (const int models : {0, 1, 30, 100}) {
         const int cameras = 1 + scenes % 8;
         ++scenes;
-        Scene scene = RandomScene(rng, cameras, images, models);
+        // Background leaves: none, or a third as many as image Gaussians (in every round, one
+        // camera's worth beyond a block).
+        Scene scene = RandomScene(rng, cameras, images, models, round == 0 ? 0 : images / 3);
         MoveAwayFromClamp(&scene, options, 1e-4);
         SimilarityResult ref, got;
         cpu->Evaluate(scene.cameras, &ref);
@@ -524,6 +581,11 @@ TEST_F(VulkanSimilarityTest, HandComputedCases) {
   MakeVulkanSimilarityEvaluator(*ctx, PaperClamp())->Evaluate(q.cameras, &r);
   EXPECT_NEAR(r.e_sim, 1.5 * d * kPi * 9.0, 1e-5 * kPi * 9.0);
   EXPECT_GT(r.gradient[0][0].dsigma, 0.0);
+}
+
+TEST_F(VulkanSimilarityTest, BackgroundLeafByHand) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  ExpectBackgroundByHand(MakeVulkanSimilarityEvaluator(*ctx, {}).get(), 1e-5);
 }
 
 TEST_F(VulkanSimilarityTest, IsDeterministic) {

@@ -327,6 +327,30 @@ TEST_F(SogTrackerTest, ChooseStartTakesTheHigherEnergyAndOptimiseReusesIt) {
   EXPECT_THROW(tracker.ChooseStart(truth, bad), Error);
 }
 
+// The background term (SimilarityOptions::background_weight): started at the rendered pose of
+// flexex1's first frame, the optimiser drifts less far from it with the term than with the
+// paper's energy, where model Gaussians over the background cost nothing.
+TEST_F(SogTrackerTest, BackgroundTermKeepsTheOptimumNearerTheRenderedPose) {
+  const Pose truth = ViewedPose(model_);
+  const Scene scene = Render(model_, rig_, truth);
+  double drift[2];
+  for (int with = 0; with < 2; ++with) {
+    TrackerConfig config = config_;
+    config.similarity.background_weight = with ? config_.similarity.background_weight : 0.0;
+    SogTracker tracker(model_, rig_, config, Backend::kCpu, nullptr);
+    tracker.SetBackgrounds(scene.backgrounds);
+    tracker.SetImages(scene.frame);
+    Pose pose = truth;
+    for (int frame = 0; frame < 5; ++frame) pose = tracker.Optimise(pose).pose;  // a held pose
+    drift[with] = MeanSiteErrorMm(model_, pose, truth);
+  }
+  std::cout << "drift from the rendered pose over 5 frames: paper's energy " << drift[0]
+            << " mm, with the background term " << drift[1] << " mm\n";
+  // Measured: 9.05 mm -> 6.87 mm (this frame held for 30 frames of a dataset: 9.5 -> 7.0 mm).
+  EXPECT_GT(config_.similarity.background_weight, 0.0);
+  EXPECT_LT(drift[1], 0.8 * drift[0]);
+}
+
 TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
   const TrackerConfig c = DefaultTrackerConfig();
   EXPECT_GE(c.optimiser.max_iterations, 1);
@@ -347,6 +371,18 @@ TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
     EXPECT_NE(std::string(e.what()).find("colour_radius"), std::string::npos) << e.what();
   }
   EXPECT_THROW(LoadTrackerConfig("/nonexistent/tracker.yaml"), Error);
+  EXPECT_DOUBLE_EQ(c.similarity.background_weight, SimilarityOptions().background_weight);
+  EXPECT_DOUBLE_EQ(c.background_reach_px, 32.0);
+  const TrackerConfig b =
+      ParseTrackerConfig("%YAML:1.0\n---\nenergy:\n  background_weight: 0\n  background_reach_px: -1\n", "t.yaml");
+  EXPECT_EQ(b.similarity.background_weight, 0.0);
+  EXPECT_EQ(b.background_reach_px, -1.0);
+  try {
+    ParseTrackerConfig("%YAML:1.0\n---\nenergy:\n  background_weight: -0.5\n", "t.yaml");
+    FAIL() << "no error";
+  } catch (const Error& e) {
+    EXPECT_NE(std::string(e.what()).find("t.yaml: energy.background_weight"), std::string::npos) << e.what();
+  }
 }
 
 }  // namespace
