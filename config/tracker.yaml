@@ -47,7 +47,7 @@ optimiser:
 # forearm: Gaussians added to the hand model's for tracking, rigidly on the palm bone along -y
 # (tracker_config.h, ForearmOptions): the cameras see the forearm, which the hand model lacks.
 forearm:
-  gaussians: 6
+  gaussians: 10
   first_mm: 35.0
   spacing_mm: 25.0
   sigma_per_palm_width: 0.4

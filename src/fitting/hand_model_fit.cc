@@ -501,6 +501,22 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
   return out;
 }
 
+// The tracker's energy as the fit uses it, for its SoG term and for tracking its start poses:
+// without the background term (SimilarityOptions::background_weight) and with the six forearm
+// Gaussians the fit was built on. Both came to the tracker later, and both pull on the sizes the
+// fit is there to find: the background term charges every Gaussian for its tails beyond the
+// silhouette, and the starts are tracked with the base model, a hand of another size by design,
+// which it charges for overflowing the hand; the fit's free-space term already keeps the model
+// off the background, from depth. Measured: with the background term in the fit's SoG term 5
+// of the 22 fit tests failed (1.15 and shape 1, from the true poses and from depth, and the
+// bounds test), in the starts' tracking 2 more (1.08 and shape 2 from depth); with the tracker's
+// ten forearm Gaussians 8.
+TrackerConfig FitTrackerConfig(TrackerConfig c) {
+  c.similarity.background_weight = 0;
+  c.forearm.gaussians = 6;
+  return c;
+}
+
 // x for the start poses with the overall scale `size` (the poses place the base model).
 Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, int length) {
   Eigen::VectorXd x(length);
@@ -583,13 +599,7 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   const std::vector<cv::Mat> backgrounds = ReadBackgrounds(reader.dir().string(), reader.rig());
   std::vector<std::optional<Pose>> start;
   if (starts.empty()) {
-    // The starts are tracked with the base model, a hand of another size by design; the
-    // tracker's background term (background_weight) charges such a model for overflowing the
-    // hand and shifts its poses. Measured: with it, the fits from depth of the 1.08 and shape-2
-    // hands left the bounds. So the starts are tracked with the paper's energy.
-    TrackerConfig starts_config = tracker;
-    starts_config.similarity.background_weight = 0;
-    start = TrackedStarts(reader, positions, base, detector, discriminative, starts_config, backgrounds);
+    start = TrackedStarts(reader, positions, base, detector, discriminative, FitTrackerConfig(tracker), backgrounds);
   } else {
     start.assign(starts.begin(), starts.end());
   }
@@ -612,13 +622,8 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   // clamp, which the tracker uses to remove that pull, saturates them as soon as the model covers
   // them as it covers skin. Measured: with it, the fit from the true poses left a 1.08 hand at the
   // default size (no LM step was accepted).
-  // Nor does it have the tracker's background term (background_weight): the fit's free-space
-  // term already keeps the model off the background, from depth, and the background term also
-  // charges every Gaussian for its own tails beyond the silhouette, a pull on the sizes the fit is
-  // there to find. Measured: with it, the 1.15 and shape-1 hands' bone lengths left the 5 % bound.
-  TrackerConfig fit_config = tracker;
+  TrackerConfig fit_config = FitTrackerConfig(tracker);
   fit_config.similarity.colour_clamp = false;
-  fit_config.similarity.background_weight = 0;
   JointFit fit(base, reader.rig(), fit_config, backgrounds, &frames, options);
   // The overall size is the fit's widest basin: a hand started at the wrong size settles with
   // its fingers stretched or shrunk to make up for it. So start at a few sizes and go on from

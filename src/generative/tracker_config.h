@@ -35,8 +35,15 @@ struct OptimiserOptions {
 // fingerwave sequences and measuring how far it drifts (first_mm 15 -> 35, sigma 0.6 -> 0.4 of the
 // palm half width: mean fingertip drift 7.6 -> 6.4, 9.5 -> 7.1 and 9.8 -> 7.4 mm). Wider or nearer
 // Gaussians overlap the palm's own at the wrist, and the palm then slides along the arm.
+// The count, 10 (35-260 mm below the wrist), came after the background term
+// (SimilarityOptions::background_weight): with 6 (to 160 mm, the synthetic arm is 200 mm) the
+// image's arm beyond the model's pulled the palm along the arm wherever the fingers did not hold
+// it, most in a fist: flexex1's fist held for 30 frames ended 28.1 mm from the truth, with 10
+// Gaussians 6.6 mm. Over the seven procedural sequences sog went from 10.3 to 7.7 mm (seed 2:
+// 11.2 to 10.4), hybrid on the Dexter 1 replays from 6.3 to 5.5 mm; 8 and 12 did worse on
+// fingercount, 14 lost it.
 struct ForearmOptions {
-  int gaussians = 6;          // 0: no forearm Gaussians
+  int gaussians = 10;         // 0: no forearm Gaussians
   double first_mm = 35.0;     // centre of the first one, mm below the wrist (palm frame -y)
   double spacing_mm = 25.0;   // between centres, mm
   double sigma_per_palm_width = 0.4;  // sigma = this * the palm's half width
