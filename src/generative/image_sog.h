@@ -51,7 +51,8 @@ struct QuadtreeOptions {
   double sigma_per_size = 0.5;   // leaf sigma = sigma_per_size * side
   // Background removal: a leaf whose mean colour is within background_threshold (the same HSV
   // distance as the colour similarity, see sog_energy.h) of the mean colour of the background
-  // image over the same square is dropped. <= 0 disables background removal.
+  // image over the same square is moved from the Gaussians to ImageSoG::background. <= 0
+  // disables background removal (no background leaves then).
   double background_threshold = 0.08;
   // Weight of the hue difference in that HSV distance (SimilarityOptions::hue_weight).
   double hue_weight = 2.0;
