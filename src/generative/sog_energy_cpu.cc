@@ -47,23 +47,45 @@ bool Contributes(const ProjectedModelGaussian& m) {
   return m.visible && m.sigma > 0 && m.weight != 0;
 }
 
+// The geometry of one pair: S = σi² + σj², μi - μj and D².
+struct PairGeometry {
+  double si2 = 0, sj2 = 0, s = 0, ex = 0, ey = 0, d2 = 0;
+};
+
+// False when exp(-D²/S) is 0 in double: such a pair changes no result.
+bool Within(const ImageGaussian& g, const ProjectedModelGaussian& mg, PairGeometry* p) {
+  p->si2 = double(g.sigma) * g.sigma;
+  p->sj2 = mg.sigma * mg.sigma;
+  p->s = p->si2 + p->sj2;
+  p->ex = g.x - mg.x;
+  p->ey = g.y - mg.y;
+  p->d2 = p->ex * p->ex + p->ey * p->ey;
+  return p->d2 / p->s <= kExpUnderflow;
+}
+
+// factor · w_j G_ij (Eq. 4 with d = factor) and its derivatives for model Gaussian j.
+PairTerm Term(const PairGeometry& p, const ProjectedModelGaussian& mg, size_t j, double factor) {
+  const double e = factor * mg.weight * 2.0 * std::numbers::pi * p.si2 * p.sj2 / p.s * std::exp(-p.d2 / p.s);
+  const double sigma_factor = 2.0 / mg.sigma - 2.0 * mg.sigma / p.s + 2.0 * mg.sigma * p.d2 / (p.s * p.s);
+  return {j, e, e * 2.0 * p.ex / p.s, e * 2.0 * p.ey / p.s, e * sigma_factor};
+}
+
+void AddGradient(const PairTerm& t, std::vector<Gradient2D>* gradient) {
+  (*gradient)[t.j].dx += t.dx;
+  (*gradient)[t.j].dy += t.dy;
+  (*gradient)[t.j].dsigma += t.dsigma;
+}
+
 // -w_b Σ_b Σ_j w_j G_bj over the camera's background leaves, and its gradient.
 void AddBackgroundTerm(const CameraSoG& camera, double background_weight, CameraResult* r) {
+  PairGeometry p;
   for (const ImageGaussian& g : camera.image->background) {
-    const double si2 = double(g.sigma) * g.sigma;
     for (size_t j = 0; j < camera.model.size(); ++j) {
       const ProjectedModelGaussian& mg = camera.model[j];
-      if (!Contributes(mg)) continue;
-      const double sj2 = mg.sigma * mg.sigma;
-      const double s = si2 + sj2;
-      const double ex = g.x - mg.x, ey = g.y - mg.y;
-      const double d2 = ex * ex + ey * ey;
-      if (d2 / s > kExpUnderflow) continue;
-      const double e = -background_weight * mg.weight * 2.0 * std::numbers::pi * si2 * sj2 / s * std::exp(-d2 / s);
-      r->e_sim += e;
-      r->gradient[j].dx += e * 2.0 * ex / s;
-      r->gradient[j].dy += e * 2.0 * ey / s;
-      r->gradient[j].dsigma += e * (2.0 / mg.sigma - 2.0 * mg.sigma / s + 2.0 * mg.sigma * d2 / (s * s));
+      if (!Contributes(mg) || !Within(g, mg, &p)) continue;
+      const PairTerm t = Term(p, mg, j, -background_weight);
+      r->e_sim += t.energy;
+      AddGradient(t, &r->gradient);
     }
   }
 }
@@ -76,37 +98,24 @@ CameraResult EvaluateCamera(const CameraSoG& camera, const SimilarityOptions& op
   if (camera.image == nullptr) return r;
   std::vector<PairTerm> terms;
   terms.reserve(m);
+  PairGeometry p;
   for (const ImageGaussian& g : camera.image->gaussians) {
-    const double si2 = double(g.sigma) * g.sigma;
-    const double e_ii = std::numbers::pi * si2;
+    const double e_ii = std::numbers::pi * (double(g.sigma) * g.sigma);
     r.e_self += e_ii;
     const double clamp = ClampColourFactor(g, camera.model, options) * e_ii;
     terms.clear();
     double sum = 0;
     for (size_t j = 0; j < m; ++j) {
       const ProjectedModelGaussian& mg = camera.model[j];
-      if (!Contributes(mg)) continue;
-      const double sj2 = mg.sigma * mg.sigma;
-      const double s = si2 + sj2;
-      const double ex = g.x - mg.x, ey = g.y - mg.y;  // μi - μj
-      const double d2 = ex * ex + ey * ey;
-      if (d2 / s > kExpUnderflow) continue;  // cheap geometric test before the colour one
+      if (!Contributes(mg) || !Within(g, mg, &p)) continue;  // the cheap geometric test first
       const double d = ColourSimilarity(g.h, g.s, g.v, mg.h, mg.s, mg.v, options);
       if (d == 0) continue;
-      const double e = mg.weight * d * 2.0 * std::numbers::pi * si2 * sj2 / s * std::exp(-d2 / s);
-      sum += e;
-      const double sigma_factor =
-          2.0 / mg.sigma - 2.0 * mg.sigma / s + 2.0 * mg.sigma * d2 / (s * s);
-      terms.push_back({j, e, e * 2.0 * ex / s, e * 2.0 * ey / s, e * sigma_factor});
+      terms.push_back(Term(p, mg, j, d));
+      sum += terms.back().energy;
     }
-    if (sum < clamp) {  // not clamped: the pairs' derivatives flow to their model
-                        // Gaussians
+    if (sum < clamp) {  // not clamped: the pairs' derivatives flow to their model Gaussians
       r.e_sim += sum;
-      for (const PairTerm& t : terms) {
-        r.gradient[t.j].dx += t.dx;
-        r.gradient[t.j].dy += t.dy;
-        r.gradient[t.j].dsigma += t.dsigma;
-      }
+      for (const PairTerm& t : terms) AddGradient(t, &r.gradient);
     } else {
       r.e_sim += clamp;
     }

@@ -9,6 +9,7 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
+#include <numbers>
 #include <utility>
 
 #include "generative/colour_table.h"
@@ -193,7 +194,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
           const auto [h_hi, h_lo] = HiLo(m.h);
           const auto [s_hi, s_lo] = HiLo(m.s);
           const auto [v_hi, v_lo] = HiLo(m.v);
-          words_.push_back(Floats(m.sigma, m.weight * 2.0 * M_PI * m.sigma * m.sigma, h_hi, s_hi));
+          words_.push_back(Floats(m.sigma, m.weight * 2.0 * std::numbers::pi * m.sigma * m.sigma, h_hi, s_hi));
           words_.push_back(Floats(v_hi, h_lo, s_lo, v_lo));
         } else {
           words_.push_back(Floats(0, 0, 0, 0));
