@@ -32,6 +32,8 @@ retrieval:
   mu_mm: 20.
   palm_search_mm: 5.
   palm_search_step_mm: 5.
+  free_space_weight: 0.5
+  free_space_tolerance_mm: 5.
   palm_distance_margin_mm: 15.
 databases:
   levels: 8

@@ -83,6 +83,8 @@ DiscriminativeOptions ParseDiscriminativeConfig(std::string_view text, const std
   ret.Double("mu_mm", &o.retrieval.mu_mm, 0.1, kBig);
   ret.Double("palm_search_mm", &o.retrieval.palm_search_mm, 0, 100);
   ret.Double("palm_search_step_mm", &o.retrieval.palm_search_step_mm, 0.1, 100);
+  ret.Double("free_space_weight", &o.retrieval.free_space_weight, 0, 100);
+  ret.Double("free_space_tolerance_mm", &o.retrieval.free_space_tolerance_mm, 0, 100);
   ret.Double("palm_distance_margin_mm", &o.palm_distance_margin_mm, 0, kBig);
 
   Section db(fs, "databases", source);

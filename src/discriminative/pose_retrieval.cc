@@ -4,13 +4,79 @@
 #include <cmath>
 #include <limits>
 
+#include "handtrack/error.h"
 #include "model/kinematics.h"
 
 namespace handtrack {
 
+namespace {
+
+// The bones from the palm to finger f's tip bone, palm end first.
+std::vector<int> FingerChain(const HandModel& model, int f) {
+  std::vector<int> chain;
+  for (int b = model.tip_bone[f]; b > 0; b = model.bones[b].parent) chain.insert(chain.begin(), b);
+  return chain;
+}
+
+}  // namespace
+
 PoseRetrieval::PoseRetrieval(const HandModel& model, const FingerDatabases& databases,
                              const RetrievalOptions& options)
-    : model_(&model), databases_(&databases), options_(options) {}
+    : model_(&model), databases_(&databases), options_(options) {
+  // As the databases' tips (finger_database.cc): global parameters zero, mirrored back for a
+  // left hand, so the points share the tips' frame.
+  const Eigen::Matrix3d mirror =
+      Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
+  HandKinematics kin(model);
+  for (int f = 0; f < kNumFingers; ++f) {
+    const std::vector<int> chain = FingerChain(model, f);
+    const auto& poses = databases.finger(f).poses();
+    chain_points_[f].resize(poses.size());
+    Pose pose = Pose::Zero();
+    for (size_t i = 0; i < poses.size(); ++i) {
+      pose.segment<kParamsPerFinger>(FingerParam(static_cast<Finger>(f))) = poses[i];
+      kin.Update(pose);
+      for (int b : chain) {
+        for (double t : {0.0, 0.5}) {
+          chain_points_[f][i].push_back(mirror * kin.PointOnBone(b, Eigen::Vector3d(0, t * model.bones[b].length, 0)));
+        }
+      }
+    }
+  }
+}
+
+double PoseRetrieval::FreeSpaceCost(int f, int entry, const PalmFrame& palm,
+                                    const DepthEvidence& depth) const {
+  if (depth.depth_mm == nullptr || depth.camera == nullptr || depth.depth_mm->type() != CV_32FC1) {
+    throw Error("pose retrieval: the free-space test needs a CV_32FC1 depth image in millimetres and its camera");
+  }
+  return FreeSpaceCost(f, entry, ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)), depth);
+}
+
+double PoseRetrieval::FreeSpaceCost(int f, int entry, const Eigen::Affine3d& palm_to_world,
+                                    const DepthEvidence& depth) const {
+  const cv::Mat& d = *depth.depth_mm;
+  const Camera& camera = *depth.camera;
+  const auto& points = chain_points_[f][entry];
+  double cost = 0;
+  for (const Eigen::Vector3d& local : points) {
+    const Eigen::Vector3d world = palm_to_world * local;
+    Eigen::Vector2d px;
+    if (!camera.Project(world, &px) || !camera.InImage(px)) continue;  // no evidence
+    const int u = static_cast<int>(px.x()), v = static_cast<int>(px.y());
+    float nearest = 0;  // the nearest measured surface around the pixel; 0: none
+    for (int y = std::max(0, v - 1); y <= std::min(d.rows - 1, v + 1); ++y) {
+      for (int x = std::max(0, u - 1); x <= std::min(d.cols - 1, u + 1); ++x) {
+        const float z = d.at<float>(y, x);
+        if (z > 0 && (nearest == 0 || z < nearest)) nearest = z;
+      }
+    }
+    if (nearest == 0) continue;  // a hole: no evidence
+    const double excess = nearest - camera.ToCamera(world).z() - options_.free_space_tolerance_mm;
+    cost += std::clamp(excess, 0.0, options_.mu_mm);
+  }
+  return points.empty() ? 0.0 : cost / static_cast<double>(points.size());
+}
 
 namespace {
 
@@ -56,27 +122,39 @@ struct Search {
 }  // namespace
 
 RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& candidates,
-                                          const PalmFrame& palm) const {
+                                          const PalmFrame& palm, const DepthEvidence& depth) const {
   RetrievalResult result;
   const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
   result.labels.assign(candidates.size(), -1);
   result.tip_distance_mm.assign(candidates.size(), -1.0);
+  result.free_space_mm.assign(candidates.size(), -1.0);
   if (r == 0) return result;
 
   const Pose global = GlobalPoseFromPalmFrame(*model_, palm);
-  const Eigen::Affine3d world_to_palm = ModelPalmToWorld(*model_, global).inverse();
+  const Eigen::Affine3d palm_to_world = ModelPalmToWorld(*model_, global);
+  const Eigen::Affine3d world_to_palm = palm_to_world.inverse();
+  const bool test_free_space =
+      options_.free_space_weight > 0 && depth.depth_mm != nullptr && depth.camera != nullptr;
   Search s;
   s.r = r;
   s.mu = options_.mu_mm;
   s.nn.resize(r);
   std::vector<std::array<int, kNumFingers>> index(r);
+  std::vector<std::array<double, kNumFingers>> tip_distance(r), free_space(r);
   for (int c = 0; c < r; ++c) {
     const Eigen::Vector3d q = world_to_palm * candidates[c];
     for (int f = 0; f < kNumFingers; ++f) {
       const FingerDatabase::Match m = databases_->finger(f).Nearest(q);
       index[c][f] = m.index;
-      s.nn[c][f] = m.distance_mm <= options_.mu_mm ? m.distance_mm
-                                                   : std::numeric_limits<double>::infinity();
+      tip_distance[c][f] = m.distance_mm;
+      free_space[c][f] = 0;
+      // The early rejection stays the paper's: on the tip distance alone.
+      if (m.distance_mm > options_.mu_mm) {
+        s.nn[c][f] = std::numeric_limits<double>::infinity();
+        continue;
+      }
+      if (test_free_space) free_space[c][f] = FreeSpaceCost(f, m.index, palm_to_world, depth);
+      s.nn[c][f] = m.distance_mm + options_.free_space_weight * free_space[c][f];
     }
   }
   s.label.assign(r, -1);
@@ -92,7 +170,8 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
     const int f = s.best_label[c];
     result.labels[c] = f;
     if (f < 0) continue;
-    result.tip_distance_mm[c] = s.nn[c][f];
+    result.tip_distance_mm[c] = tip_distance[c][f];
+    result.free_space_mm[c] = free_space[c][f];
     result.fixed[f] = true;
     result.pose.segment<kParamsPerFinger>(FingerParam(static_cast<Finger>(f))) =
         databases_->finger(f).poses()[index[c][f]];
@@ -101,7 +180,10 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
 }
 
 RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& candidates,
-                                        const PalmFrame& palm) const {
+                                        const PalmFrame& palm, const DepthEvidence& depth) const {
+  if (depth.depth_mm != nullptr && depth.depth_mm->type() != CV_32FC1) {
+    throw Error("pose retrieval: the depth image must be CV_32FC1 millimetres");
+  }
   const double range = options_.palm_search_mm, step = options_.palm_search_step_mm;
   const int steps = range > 0 && step > 0 ? static_cast<int>(std::floor(range / step + 1e-9)) : 0;
   RetrievalResult best;
@@ -111,7 +193,7 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
     for (int j = -steps; j <= steps; ++j) {
       PalmFrame shifted = palm;
       shifted.origin += i * step * palm.x_axis() + j * step * palm.finger_axis();
-      RetrievalResult r = RetrieveAt(candidates, shifted);
+      RetrievalResult r = RetrieveAt(candidates, shifted, depth);
       hypotheses += r.hypotheses;
       rejected += r.rejected;
       if (!r.valid) continue;
@@ -132,6 +214,7 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
   if (!best.valid) {
     best.labels.assign(candidates.size(), -1);
     best.tip_distance_mm.assign(candidates.size(), -1.0);
+    best.free_space_mm.assign(candidates.size(), -1.0);
   }
   best.hypotheses = hypotheses;
   best.rejected = rejected;

@@ -514,6 +514,16 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // ten forearm Gaussians 8; with the fingertip Gaussians 4 (the bounds test, 1.08, shape 1 and
 // shape 3 from depth): they move where the fingertips pull, and the fit trades finger length
 // against overall size.
+// The same for the discriminative stage of the starts' tracking: the paper's retrieval measure,
+// without the free-space test (RetrievalOptions::free_space_weight), which came later. It left
+// the hybrid tracker's errors as they were (4.73 -> 4.68 mm on the seven procedural sequences,
+// 5.06 -> 5.05 mm on the Dexter 1 replays) but moved the starts enough to put 2 of the 22 fit
+// tests over their bounds (1.15 and shape 1 from depth, by 0.7 and 1.0 mm on one bone).
+DiscriminativeOptions FitDiscriminativeOptions(DiscriminativeOptions o) {
+  o.retrieval.free_space_weight = 0;
+  return o;
+}
+
 TrackerConfig FitTrackerConfig(TrackerConfig c) {
   c.similarity.background_weight = 0;
   c.forearm.gaussians = 6;
@@ -604,7 +614,8 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   const std::vector<cv::Mat> backgrounds = ReadBackgrounds(reader.dir().string(), reader.rig());
   std::vector<std::optional<Pose>> start;
   if (starts.empty()) {
-    start = TrackedStarts(reader, positions, base, detector, discriminative, FitTrackerConfig(tracker), backgrounds);
+    start = TrackedStarts(reader, positions, base, detector, FitDiscriminativeOptions(discriminative),
+                          FitTrackerConfig(tracker), backgrounds);
   } else {
     start.assign(starts.begin(), starts.end());
   }

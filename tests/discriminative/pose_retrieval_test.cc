@@ -4,8 +4,11 @@
 
 #include <random>
 
+#include <opencv2/imgproc.hpp>
+
 #include "discriminative/palm_frame.h"
 #include "discriminative/pose_retrieval.h"
+#include "handtrack/error.h"
 #include "model/model_io.h"
 #include "synthetic_depth.h"
 
@@ -73,8 +76,9 @@ struct RetrievalScore {
 
 void Score(const PoseRetrieval& retrieval, const std::vector<Eigen::Vector3d>& candidates,
            const std::vector<int>& truth, const PalmFrame& palm,
-           const std::array<Eigen::Vector3d, kNumSites>& sites, RetrievalScore* s) {
-  const RetrievalResult r = retrieval.Retrieve(candidates, palm);
+           const std::array<Eigen::Vector3d, kNumSites>& sites, const DepthEvidence& depth,
+           RetrievalScore* s) {
+  const RetrievalResult r = retrieval.Retrieve(candidates, palm, depth);
   ++s->frames;
   s->right += r.valid && r.labels == truth;
   const auto retrieved = retrieval.RetrievedTips(r);
@@ -87,8 +91,8 @@ void Score(const PoseRetrieval& retrieval, const std::vector<Eigen::Vector3d>& c
   }
 }
 
-// Both palm frames over the same frames.
-std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences() {
+// Both palm frames over the same frames, the depth image given to the retrieval or not.
+std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth) {
   const HandModel model = DefaultHandModel();
   const FingerDatabases dbs = FingerDatabases::Build(model);
   const PoseRetrieval retrieval(model, dbs);
@@ -111,35 +115,94 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences() {
         truth.push_back(k);
       }
       if (candidates.size() < 3) continue;
-      if (palm) Score(retrieval, candidates, truth, *palm, f.sites, &estimated);
+      const DepthEvidence depth = with_depth ? DepthEvidence{&f.depth_mm, &camera} : DepthEvidence{};
+      if (palm) Score(retrieval, candidates, truth, *palm, f.sites, depth, &estimated);
       else ++estimated.frames;  // no palm frame: labelled wrong
-      Score(retrieval, candidates, truth, PalmFrameOfPose(model, f.pose), f.sites, &exact);
+      Score(retrieval, candidates, truth, PalmFrameOfPose(model, f.pose), f.sites, depth, &exact);
     }
     std::printf("  %-12s estimated palm frame: %d of %d frames labelled right\n",
                 MotionName(motion).c_str(), estimated.right - right_before,
                 estimated.frames - frames_before);
   }
   for (const auto* s : {&estimated, &exact}) {
-    std::printf("%s palm frame: %d frames, labelling right %.1f %%, retrieved tips within 10 mm "
-                "%.1f %% (mean %.1f mm)\n", s == &exact ? "true" : "estimated", s->frames,
+    std::printf("%s, %s palm frame: %d frames, labelling right %.1f %%, retrieved tips within 10 mm "
+                "%.1f %% (mean %.1f mm)\n", with_depth ? "free-space test" : "tips only",
+                s == &exact ? "true" : "estimated", s->frames,
                 100 * s->LabelledRight(), 100 * s->TipsClose(), s->error_sum / std::max(1, s->tips));
   }
   return {estimated, exact};
 }
 
-// Regression floors at the measured values (estimated palm frame: 83.0 % labelled right, 90.5 %
-// of tips within 10 mm; true palm frame: 90.8 % and 95.6 %). They are BELOW the targets
+// Regression floors at the measured values (estimated palm frame: 86.9 % labelled right, 93.3 %
+// of tips within 10 mm; true palm frame: 92.7 % and 96.1 %). They are BELOW the targets
 // (95 % labelled right and 95 % of tips within 10 mm with the estimated palm frame). Known causes:
-// the palm frame's error (several mm along the finger axis, more with curled fingers:
-// fingercount 17 of 26 frames right, pinch 19 of 30), and thumb/index swaps where both databases
-// reach the same point (the errors left with the true palm frame).
+// the palm frame's error (in about a fifth of the frames of fingerwave, pinch and tigergrasp its
+// centre is 20-60 mm off toward the fingers, where a thumb curled in front of the palm or curled
+// fingers outscore the palm in PalmCircle), and thumb/index swaps where both databases reach the
+// same point and the wrong thumb's bones stay on or behind the hand's surface, so that the
+// free-space test cannot tell them apart.
 TEST(PoseRetrievalTest, RenderedSequencesRegressionFloor) {
-  const auto [estimated, exact] = ScoreRenderedSequences();
+  const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);
   ASSERT_GT(estimated.frames, 150);
-  EXPECT_GE(estimated.LabelledRight(), 0.82);
-  EXPECT_GE(estimated.TipsClose(), 0.89);
-  EXPECT_GE(exact.LabelledRight(), 0.89);
-  EXPECT_GE(exact.TipsClose(), 0.94);
+  EXPECT_GE(estimated.LabelledRight(), 0.86);
+  EXPECT_GE(estimated.TipsClose(), 0.93);
+  EXPECT_GE(exact.LabelledRight(), 0.92);
+  EXPECT_GE(exact.TipsClose(), 0.96);
+}
+
+// The free-space test on the same frames: without the depth image (the paper's measure) the
+// labelling is right less often. Measured: 83.0 % / 90.8 % (estimated / true palm frame) without,
+// 86.9 % / 92.7 % with.
+TEST(PoseRetrievalTest, FreeSpaceTestLabelsMoreFramesRight) {
+  const auto [estimated_tips, exact_tips] = ScoreRenderedSequences(/*with_depth=*/false);
+  const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);
+  ASSERT_EQ(estimated.frames, estimated_tips.frames);
+  EXPECT_GE(estimated.right, estimated_tips.right + 5);
+  EXPECT_GE(exact.right, exact_tips.right + 3);
+}
+
+// The free-space cost of a finger is what its bones cross in front of the measured surface. On
+// a rendered open hand every finger's own database entry costs (almost) nothing; with the depth
+// around the index finger replaced by a far wall (the camera sees past where the finger would
+// be) the same entry costs more than the tolerance, and with holes there instead (no
+// measurement) nothing again.
+TEST(PoseRetrievalTest, FreeSpaceCostIsWhatTheFingerCrosses) {
+  const HandModel model = DefaultHandModel();
+  const FingerDatabases dbs = FingerDatabases::Build(model);
+  const PoseRetrieval retrieval(model, dbs);
+  const Camera camera = testing::DepthOnlyRig().cameras[0];
+  const testing::DepthFrame f = testing::RenderMotion(model, MotionKind::kAbdAdd, 1, /*seed=*/3)[0];
+  const PalmFrame palm = PalmFrameOfPose(model, f.pose);
+  const Eigen::Affine3d world_to_palm =
+      ModelPalmToWorld(model, GlobalPoseFromPalmFrame(model, palm)).inverse();
+  std::array<int, kNumFingers> entry{};
+  for (int k = 0; k < kNumFingers; ++k) {
+    entry[k] = dbs.finger(k).Nearest(world_to_palm * f.sites[k]).index;
+    EXPECT_LT(retrieval.FreeSpaceCost(k, entry[k], palm, {&f.depth_mm, &camera}), 1.0) << "finger " << k;
+  }
+  // The index finger's pixels: a band around its bones in the image.
+  HandKinematics kin(model);
+  kin.Update(f.pose);
+  cv::Mat band(f.depth_mm.size(), CV_8UC1, cv::Scalar(0));
+  for (int b = model.tip_bone[1]; b > 0; b = model.bones[b].parent) {
+    Eigen::Vector2d a, c;
+    camera.Project(kin.JointPosition(b), &a);
+    camera.Project(kin.PointOnBone(b, Eigen::Vector3d(0, model.bones[b].length, 0)), &c);
+    cv::line(band, cv::Point(cvRound(a.x()), cvRound(a.y())), cv::Point(cvRound(c.x()), cvRound(c.y())),
+             cv::Scalar(255), 12);
+  }
+  cv::Mat wall = f.depth_mm.clone(), holes = f.depth_mm.clone();
+  wall.setTo(1500.0f, band);
+  holes.setTo(0.0f, band);
+  const double seen_past = retrieval.FreeSpaceCost(1, entry[1], palm, {&wall, &camera});
+  std::printf("index finger over a far wall: free-space cost %.1f mm\n", seen_past);
+  EXPECT_GT(seen_past, retrieval.options().free_space_tolerance_mm);
+  EXPECT_EQ(retrieval.FreeSpaceCost(1, entry[1], palm, {&holes, &camera}), 0.0);
+  EXPECT_LT(retrieval.FreeSpaceCost(2, entry[2], palm, {&wall, &camera}), 1.0);  // the middle finger
+  // A CV_16U image is not millimetres: an error, not a silently wrong test.
+  const cv::Mat raw(f.depth_mm.size(), CV_16UC1, cv::Scalar(0));
+  EXPECT_THROW(retrieval.Retrieve({f.sites[1]}, palm, DepthEvidence{&raw, &camera}), Error);
+  EXPECT_THROW(retrieval.FreeSpaceCost(1, entry[1], palm, {}), Error);
 }
 
 }  // namespace
