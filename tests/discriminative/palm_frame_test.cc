@@ -100,6 +100,30 @@ TEST(PalmFrameTest, CurledFingersOverThePalm) {
   EXPECT_LT(Mean(e.normal_deg), 7.0);
 }
 
+// A known gap, held as a regression floor: fingers held together (fingerwave, pinch, tigergrasp)
+// are wider than the opening, so it keeps them with the palm, and PalmCircle's pull toward the
+// few finger pixels left (the tips) puts the palm circle on the fingers: the centre lands 20-60
+// mm toward them. Measured (seed 3): frames over 20 mm fingerwave 12, pinch 17, tigergrasp 4 of
+// 30; mean centre error 14.6, 23.4 and 8.7 mm (max 36, 56, 26). Choosing among candidate
+// circles by their plane's consensus, a consensus grown beyond the circle, and cuts at depth
+// edges or valleys between fingers each did worse over seeds 3, 5 and 7 (the sensor noise makes
+// edges everywhere).
+TEST(PalmFrameTest, FingersHeldTogetherKnownGap) {
+  const HandModel model = DefaultHandModel();
+  const std::pair<MotionKind, int> bounds[] = {
+      {MotionKind::kFingerWave, 13}, {MotionKind::kPinch, 18}, {MotionKind::kTigerGrasp, 6}};
+  for (const auto& [motion, most_off] : bounds) {
+    const PalmErrors e = RunPalm(model, testing::RenderMotion(model, motion, 30, /*seed=*/3, /*stride=*/2));
+    Print(MotionName(motion).c_str(), e);
+    const int off = static_cast<int>(std::count_if(e.centre_mm.begin(), e.centre_mm.end(),
+                                                   [](double c) { return c > 20.0; }));
+    std::printf("%-12s %d of %zu frames with the centre over 20 mm off\n", MotionName(motion).c_str(),
+                off, e.centre_mm.size());
+    EXPECT_EQ(e.missing, 0) << MotionName(motion);
+    EXPECT_LE(off, most_off) << MotionName(motion);
+  }
+}
+
 Camera TestCamera() { return testing::DepthOnlyRig().cameras[0]; }
 
 TEST(HandSegmentationTest, AllZeroAndEmptyDepthGiveNoHand) {

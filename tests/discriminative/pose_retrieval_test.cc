@@ -137,8 +137,8 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth
 // of tips within 10 mm; true palm frame: 92.7 % and 96.1 %). They are BELOW the targets
 // (95 % labelled right and 95 % of tips within 10 mm with the estimated palm frame). Known causes:
 // the palm frame's error (in about a fifth of the frames of fingerwave, pinch and tigergrasp its
-// centre is 20-60 mm off toward the fingers, where a thumb curled in front of the palm or curled
-// fingers outscore the palm in PalmCircle), and thumb/index swaps where both databases reach the
+// centre is 20-60 mm off toward the fingers: fingers held together survive the opening and the
+// palm circle is drawn onto them, palm_frame_test), and thumb/index swaps where both databases reach the
 // same point and the wrong thumb's bones stay on or behind the hand's surface, so that the
 // free-space test cannot tell them apart.
 TEST(PoseRetrievalTest, RenderedSequencesRegressionFloor) {
