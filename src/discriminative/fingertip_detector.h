@@ -91,9 +91,11 @@ struct PalmDistanceOptions {
   // A fingertip lies at least this far from the palm centre: the distance of a fully curled
   // fingertip on the default hand model is about 45 mm; nearer detections lie on the palm.
   double min_mm = 30.0;
-  // ...and at most this far: the extended middle finger's tip is about 100 mm from the palm
-  // centre on an adult hand; farther detections lie on the forearm or the background.
-  double max_mm = 140.0;
+  // ...and at most this far: the extended middle finger's tip is 141 mm from the palm centre on
+  // the default hand model (46 mm to the knuckle, then phalanges of 45, 28 and 22 mm) and a
+  // detection lies up to ~10 mm beyond its tip; farther detections lie on the forearm or the
+  // background. (At 140 mm the filter dropped 23 of 663 visible tips on held-out frames.)
+  double max_mm = 160.0;
   int max_fingertips = 5;
 };
 

@@ -133,12 +133,12 @@ FingertipCandidate At(double x, double y, double z, float score) {
 
 TEST(SelectFingertips, RejectsTooNearAndTooFarAndKeepsTheFiveBest) {
   const Eigen::Vector3d palm(0, 0, 400);
-  PalmDistanceOptions o;  // [30, 140] mm
+  PalmDistanceOptions o;  // [30, 160] mm
   std::vector<FingertipCandidate> c = {
       At(0, 0, 410, 9.f),     // 10 mm: on the palm
       At(0, -200, 400, 8.f),  // 200 mm: the background
       At(0, -29.9, 400, 7.f), // just too near
-      At(0, -140.1, 400, 7.f),// just too far
+      At(0, -160.1, 400, 7.f),// just too far
   };
   for (int k = 0; k < 7; ++k) c.push_back(At(k * 5.0, -80, 400, static_cast<float>(k)));
   const auto out = SelectFingertips(c, palm, o);
@@ -186,19 +186,19 @@ TEST(FingertipDetector, CandidatesAreSuppressedAndOnTheHand) {
   EXPECT_GT(total, 5 * 14 / 2);
 }
 
-// Measured with the shipped model on these 14 frames (2 per motion family): recall 0.820 of 61
-// visible fingertips within 10 mm, mean error 3.1 mm, 1.21 false candidates per frame after the
+// Measured with the shipped model on these 14 frames (2 per motion family): recall 0.885 of 61
+// visible fingertips within 10 mm, mean error 3.1 mm, 1.00 false candidates per frame after the
 // palm filter (ground-truth palm centre). The bounds are those numbers rounded against us; the
-// targets of the method (recall >= 95 %, <= 1 false candidate per frame) are not reached: curled
-// fingers' tips, visible on the palm, have no fingertip silhouette.
+// method's recall target (>= 95 %) is not reached: curled fingers' tips, visible on the palm,
+// have no fingertip silhouette, and fingers pointing at the camera show none either.
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const DetectionQuality q = EvaluateDetector(det, HeldOutFrames(), DepthCamera(), PalmDistanceOptions(), 10.0);
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.1f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.80);
-  EXPECT_LE(q.FalsePerFrame(), 1.3);
+  EXPECT_GE(q.Recall(), 0.88);
+  EXPECT_LE(q.FalsePerFrame(), 1.0);
   EXPECT_LE(q.mean_error_mm, 4.0);
 }
 
