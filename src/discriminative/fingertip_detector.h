@@ -88,8 +88,10 @@ struct DetectorOptions {
 // Rejection of candidates by their distance from the palm centre (paper Section 5.3: "candidates
 // too near or too far from the palm centre are rejected").
 struct PalmDistanceOptions {
-  // A fingertip lies at least this far from the palm centre: the distance of a fully curled
-  // fingertip on the default hand model is about 45 mm; nearer detections lie on the palm.
+  // A fingertip lies at least this far from the palm centre; nearer detections lie on the palm.
+  // In a fist the visible curled tips of the default hand model lie 26-32 mm from it, but the
+  // detector does not find those (no tip outline): 20 mm instead of 30 found 1 more of 663
+  // held-out tips.
   double min_mm = 30.0;
   // ...and at most this far: the extended middle finger's tip is 141 mm from the palm centre on
   // the default hand model (46 mm to the knuckle, then phalanges of 45, 28 and 22 mm) and a
