@@ -103,8 +103,7 @@ FingerDatabase BuildFinger(const HandModel& model, Finger finger, int levels) {
   }
   HandKinematics kin(model);
   // Global parameters zero: the world is the palm frame, mirrored for a left hand; M undoes it.
-  const Eigen::Matrix3d mirror =
-      Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
+  const Eigen::Matrix3d mirror = model.Mirror();
   const int tip_bone = model.tip_bone[static_cast<int>(finger)];
   const Eigen::Vector3d tip_local(0, model.bones[tip_bone].length, 0);
   const int n = levels * levels * levels * levels;
@@ -226,9 +225,7 @@ uint64_t FingerDatabaseModelHash(const HandModel& model) {
 
 Eigen::Affine3d ModelPalmToWorld(const HandModel& model, const Pose& pose) {
   Eigen::Affine3d t = Eigen::Affine3d::Identity();
-  const Eigen::Matrix3d mirror =
-      Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
-  t.linear() = RotationZYX(pose.segment<3>(kRx)) * mirror;
+  t.linear() = RotationZYX(pose.segment<3>(kRx)) * model.Mirror();
   t.translation() = pose.segment<3>(kTx);
   return t;
 }

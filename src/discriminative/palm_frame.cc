@@ -345,9 +345,7 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
 Pose GlobalPoseFromPalmFrame(const HandModel& model, const PalmFrame& palm) {
   Pose pose = Pose::Zero();
   pose.segment<3>(kRx) = EulerZYX(palm.rotation);
-  const Eigen::Matrix3d mirror =
-      Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
-  pose.segment<3>(kTx) = palm.origin - RotationZYX(pose.segment<3>(kRx)) * mirror * model.palm_centre;
+  pose.segment<3>(kTx) = palm.origin - RotationZYX(pose.segment<3>(kRx)) * model.Mirror() * model.palm_centre;
   return pose;
 }
 

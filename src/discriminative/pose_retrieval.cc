@@ -9,27 +9,15 @@
 
 namespace handtrack {
 
-namespace {
-
-// The bones from the palm to finger f's tip bone, palm end first.
-std::vector<int> FingerChain(const HandModel& model, int f) {
-  std::vector<int> chain;
-  for (int b = model.tip_bone[f]; b > 0; b = model.bones[b].parent) chain.insert(chain.begin(), b);
-  return chain;
-}
-
-}  // namespace
-
 PoseRetrieval::PoseRetrieval(const HandModel& model, const FingerDatabases& databases,
                              const RetrievalOptions& options)
     : model_(&model), databases_(&databases), options_(options) {
   // As the databases' tips (finger_database.cc): global parameters zero, mirrored back for a
   // left hand, so the points share the tips' frame.
-  const Eigen::Matrix3d mirror =
-      Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
+  const Eigen::Matrix3d mirror = model.Mirror();
   HandKinematics kin(model);
   for (int f = 0; f < kNumFingers; ++f) {
-    const std::vector<int> chain = FingerChain(model, f);
+    const std::vector<int> chain = model.FingerChain(f);
     const auto& poses = databases.finger(f).poses();
     chain_points_[f].resize(poses.size());
     Pose pose = Pose::Zero();
@@ -45,11 +33,22 @@ PoseRetrieval::PoseRetrieval(const HandModel& model, const FingerDatabases& data
   }
 }
 
+namespace {
+
+// Whether `depth` is given (an image and its camera); an image that is not CV_32FC1 millimetres
+// is an error, not a silently skipped test.
+bool HasDepth(const DepthEvidence& depth) {
+  if (depth.depth_mm != nullptr && depth.depth_mm->type() != CV_32FC1) {
+    throw Error("pose retrieval: the depth image must be CV_32FC1 millimetres");
+  }
+  return depth.depth_mm != nullptr && depth.camera != nullptr;
+}
+
+}  // namespace
+
 double PoseRetrieval::FreeSpaceCost(int f, int entry, const PalmFrame& palm,
                                     const DepthEvidence& depth) const {
-  if (depth.depth_mm == nullptr || depth.camera == nullptr || depth.depth_mm->type() != CV_32FC1) {
-    throw Error("pose retrieval: the free-space test needs a CV_32FC1 depth image in millimetres and its camera");
-  }
+  if (!HasDepth(depth)) throw Error("pose retrieval: the free-space test needs a depth image and its camera");
   return FreeSpaceCost(f, entry, ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)), depth);
 }
 
@@ -122,7 +121,7 @@ struct Search {
 }  // namespace
 
 RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& candidates,
-                                          const PalmFrame& palm, const DepthEvidence& depth) const {
+                                          const PalmFrame& palm, const DepthEvidence* free_space_depth) const {
   RetrievalResult result;
   const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
   result.labels.assign(candidates.size(), -1);
@@ -133,8 +132,6 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
   const Pose global = GlobalPoseFromPalmFrame(*model_, palm);
   const Eigen::Affine3d palm_to_world = ModelPalmToWorld(*model_, global);
   const Eigen::Affine3d world_to_palm = palm_to_world.inverse();
-  const bool test_free_space =
-      options_.free_space_weight > 0 && depth.depth_mm != nullptr && depth.camera != nullptr;
   Search s;
   s.r = r;
   s.mu = options_.mu_mm;
@@ -153,7 +150,7 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
         s.nn[c][f] = std::numeric_limits<double>::infinity();
         continue;
       }
-      if (test_free_space) free_space[c][f] = FreeSpaceCost(f, m.index, palm_to_world, depth);
+      if (free_space_depth) free_space[c][f] = FreeSpaceCost(f, m.index, palm_to_world, *free_space_depth);
       s.nn[c][f] = m.distance_mm + options_.free_space_weight * free_space[c][f];
     }
   }
@@ -181,9 +178,8 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
 
 RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& candidates,
                                         const PalmFrame& palm, const DepthEvidence& depth) const {
-  if (depth.depth_mm != nullptr && depth.depth_mm->type() != CV_32FC1) {
-    throw Error("pose retrieval: the depth image must be CV_32FC1 millimetres");
-  }
+  const DepthEvidence* free_space_depth =
+      HasDepth(depth) && options_.free_space_weight > 0 ? &depth : nullptr;
   const double range = options_.palm_search_mm, step = options_.palm_search_step_mm;
   const int steps = range > 0 && step > 0 ? static_cast<int>(std::floor(range / step + 1e-9)) : 0;
   RetrievalResult best;
@@ -193,7 +189,7 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
     for (int j = -steps; j <= steps; ++j) {
       PalmFrame shifted = palm;
       shifted.origin += i * step * palm.x_axis() + j * step * palm.finger_axis();
-      RetrievalResult r = RetrieveAt(candidates, shifted, depth);
+      RetrievalResult r = RetrieveAt(candidates, shifted, free_space_depth);
       hypotheses += r.hypotheses;
       rejected += r.rejected;
       if (!r.valid) continue;

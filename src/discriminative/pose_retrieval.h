@@ -116,9 +116,10 @@ class PoseRetrieval {
   const RetrievalOptions& options() const { return options_; }
 
  private:
-  // Hypothesise and test with the palm frame as given.
+  // Hypothesise and test with the palm frame as given; with `free_space_depth` (non-null) every
+  // pair also pays its free-space cost.
   RetrievalResult RetrieveAt(const std::vector<Eigen::Vector3d>& candidates, const PalmFrame& palm,
-                             const DepthEvidence& depth) const;
+                             const DepthEvidence* free_space_depth) const;
   double FreeSpaceCost(int f, int entry, const Eigen::Affine3d& palm_to_world,
                        const DepthEvidence& depth) const;
 

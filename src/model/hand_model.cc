@@ -1,10 +1,22 @@
 #include "model/hand_model.h"
 
+#include <algorithm>
 #include <numbers>
 
 #include "model/joint_limits.h"
 
 namespace handtrack {
+
+std::vector<int> HandModel::FingerChain(int f) const {
+  std::vector<int> chain;
+  for (int b = tip_bone[f]; b > 0; b = bones[b].parent) chain.push_back(b);
+  std::reverse(chain.begin(), chain.end());
+  return chain;
+}
+
+Eigen::Matrix3d HandModel::Mirror() const {
+  return Eigen::Vector3d(handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal();
+}
 
 int HandModel::FindBone(const std::string& bone_name) const {
   for (size_t b = 0; b < bones.size(); ++b) {

@@ -75,6 +75,12 @@ struct HandModel {
   std::string source;                                   // file it was read from, for messages
 
   int FindBone(const std::string& bone_name) const;     // -1 when absent
+  // The bones of finger f (thumb = 0 .. little = 4), from the one attached to the palm out to
+  // its tip bone.
+  std::vector<int> FingerChain(int f) const;
+  // M of kinematics.h: diag(-1, 1, 1) for a left hand (the right-hand description mirrored in
+  // x), the identity for a right one.
+  Eigen::Matrix3d Mirror() const;
 };
 
 // The rest pose: zero angles (clamped into the limits), identity rotation, the wrist at `origin`.

@@ -58,7 +58,7 @@ std::vector<Eigen::Affine3d> RestBoneToLocal(const HandModel& model) {
 
 HandKinematics::HandKinematics(const HandModel& model)
     : model_(&model),
-      mirror_(Eigen::Vector3d(model.handedness == Handedness::kLeft ? -1 : 1, 1, 1).asDiagonal()),
+      mirror_(model.Mirror()),
       rest_bone_to_local_(RestBoneToLocal(model)) {
   Update(Pose::Zero());
 }

@@ -41,14 +41,6 @@ int CountValid(const SiteFrame& frame) {
   return static_cast<int>(std::count(frame.valid.begin(), frame.valid.end(), true));
 }
 
-// Bones of finger f, from the one attached to the palm out to the tip bone.
-std::vector<int> FingerChain(const HandModel& model, int f) {
-  std::vector<int> chain;
-  for (int b = model.tip_bone[f]; b > 0; b = model.bones[b].parent) chain.push_back(b);
-  std::reverse(chain.begin(), chain.end());
-  return chain;
-}
-
 // A hand shape (joint angles only, global part zero), clamped into the limits: `flex` in [0, 1]
 // curls the long fingers (DIP = 2/3 PIP) and the thumb.
 Pose HandShape(const HandModel& model, double flex) {
@@ -681,7 +673,7 @@ HandModel ApplyProportions(const HandModel& base, const HandProportions& p, bool
   // palm stays where the palm puts it.
   for (int f = 0; f < kNumFingers; ++f) {
     const double k = p.finger_scale[f];
-    const std::vector<int> chain = FingerChain(model, f);
+    const std::vector<int> chain = model.FingerChain(f);
     for (size_t c = 0; c < chain.size(); ++c) {
       Bone& bone = model.bones[chain[c]];
       bone.length *= k;
