@@ -14,6 +14,7 @@
 #include "fusion/hybrid_tracker.h"
 #include "generative/sog_tracker.h"
 #include "handtrack/error.h"
+#include "model/hand_mesh.h"
 #include "model/joint_limits.h"
 #include "model/kinematics.h"
 
@@ -23,6 +24,12 @@ namespace {
 // The shape vector: overall scale, palm width, one scale per finger (thumb..little).
 constexpr int kNumShape = 2 + kNumFingers;
 using ShapeVector = Eigen::Matrix<double, kNumShape, 1>;
+// The forearm next to the wrist (ForearmSurface: width, thickness, taper, how far it reaches into
+// the palm), which the fit also finds but which is not part of the model. The unknowns are
+// x = [shape, forearm, pose_0, ..., pose_{n-1}]; the forearm's factors stay within these bounds.
+constexpr int kNumForearm = 4;
+constexpr int kNumShared = kNumShape + kNumForearm;
+constexpr double kForearmFactorMin = 0.0, kForearmFactorMax = 2.0;
 
 HandProportions ToProportions(const ShapeVector& q) {
   HandProportions p;
@@ -55,6 +62,21 @@ void ShapeBounds(const HandModelFitOptions& o, ShapeVector* lower, ShapeVector* 
     (*lower)[2 + f] = o.finger_scale_min;
     (*upper)[2 + f] = o.finger_scale_max;
   }
+}
+
+// `shape` with every parameter within kSnap (relative) of a bound of `o` set onto it. A refining
+// round starts on a bound the first round reached, and its LM may leave it by a few millionths
+// (1.3e-6 measured) where the pull across the bound is all that holds it there.
+constexpr double kSnap = 1e-5;
+HandProportions SnapToBounds(const HandProportions& shape, const HandModelFitOptions& o) {
+  ShapeVector q = FromProportions(shape), lower, upper;
+  ShapeBounds(o, &lower, &upper);
+  for (int k = 0; k < kNumShape; ++k) {
+    const double tolerance = kSnap * std::max(1.0, std::abs(q[k]));
+    if (std::abs(q[k] - lower[k]) <= tolerance) q[k] = lower[k];
+    if (std::abs(q[k] - upper[k]) <= tolerance) q[k] = upper[k];
+  }
+  return ToProportions(q);
 }
 
 // The shape parameters of `shape` that sit at a bound of `o`, each as "name value (lower bound)"
@@ -90,13 +112,13 @@ struct Capsule {
   double r0 = 0, r1 = 0;
 };
 
-// The posed model's surface: a capsule per finger bone and the palm's slab as a box.
+// The posed model's surface: a capsule per finger bone and the palm's rounded slab, as the mesh has them.
 struct PosedSurface {
+  const HandModel& model;
   std::vector<Capsule> capsules;
   Eigen::Affine3d world_to_palm;
-  Eigen::Vector3d palm_centre, palm_half;
 
-  PosedSurface(const HandModel& model, const HandKinematics& hand) {
+  PosedSurface(const HandModel& model, const HandKinematics& hand) : model(model) {
     for (size_t b = 1; b < model.bones.size(); ++b) {
       const Bone& bone = model.bones[b];
       capsules.push_back({hand.JointPosition(static_cast<int>(b)),
@@ -104,20 +126,67 @@ struct PosedSurface {
                           bone.radius_distal});
     }
     world_to_palm = hand.BoneToWorld(0).inverse();
-    palm_centre = model.palm_slab_centre;
-    palm_half = model.palm_half_extents;
   }
 
   // Signed distance of p to the surface, mm (negative inside).
   double Distance(const Eigen::Vector3d& p) const {
-    const Eigen::Vector3d q = (world_to_palm * p - palm_centre).cwiseAbs() - palm_half;
-    double d = q.cwiseMax(0.0).norm() + std::min(q.maxCoeff(), 0.0);
+    double d = PalmSlabDistance(model, world_to_palm * p);
     for (const Capsule& c : capsules) {
       const Eigen::Vector3d ab = c.b - c.a;
       const double t = std::clamp((p - c.a).dot(ab) / std::max(ab.squaredNorm(), 1e-9), 0.0, 1.0);
       d = std::min(d, (p - (c.a + t * ab)).norm() - (c.r0 + t * (c.r1 - c.r0)));
     }
     return d;
+  }
+};
+
+// The forearm next to the wrist, which the hand model lacks but every depth image of a hand shows,
+// as the depth term sees it: an elliptic cylinder on the palm's mid-plane along the palm frame's
+// -y, widening by `taper` per mm away from the wrist, its end `top` mm inside the palm (the
+// forearm's thick part reaches into the heel of the hand, in front of the palm's surface). Its four
+// sizes are unknowns of the fit, as factors of a typical arm: at the wrist about 0.7 of the palm's
+// width and 1.3 of its thickness, 12 % wider per 100 mm, reaching 10 mm into the palm.
+// Why: without it the points beyond the model's wrist had to be ignored, so nothing saw where the
+// palm ends, and the fit shortened the palm and lengthened the fingers at no cost (palm bone 2-15 %
+// short on the seven test hands). Only the first kReachMm beyond the wrist count, fading out over
+// kFadeMm: further on, the wrist's bend turns the forearm away from the palm's axis.
+struct ForearmSurface {
+  static constexpr double kWidthPerPalm = 0.7;
+  static constexpr double kThicknessPerPalm = 1.3;
+  static constexpr double kTaperPerMm = 0.0012;
+  static constexpr double kTopMm = 10.0;
+  static constexpr double kReachMm = 40.0;
+  static constexpr double kFadeMm = 20.0;
+  double centre_x = 0, centre_z = 0, half_width = 0, half_thickness = 0, taper = 0, top = 0;
+
+  // `factors`: width, thickness, taper and top, each relative to the typical arm above.
+  ForearmSurface(const HandModel& model, const Eigen::Vector4d& factors)
+      : centre_x(model.palm_slab_centre.x()),
+        centre_z(model.palm_slab_centre.z()),
+        half_width(factors[0] * kWidthPerPalm * model.palm_half_extents.x()),
+        half_thickness(factors[1] * kThicknessPerPalm * model.palm_half_extents.z()),
+        taper(factors[2] * kTaperPerMm),
+        top(factors[3] * kTopMm) {}
+
+  // Signed distance (mm, negative inside) of a point q in the palm frame. Below the end, the
+  // distance to the side, to first order: (ρ − 1) / |∇ρ| with ρ the point's elliptic radius; above
+  // it, to the flat end.
+  double Distance(const Eigen::Vector3d& q) const {
+    const double grow = 1.0 + taper * std::max(0.0, -q.y());
+    const double a = grow * half_width, b = grow * half_thickness;
+    const double u = (q.x() - centre_x) / a, w = (q.z() - centre_z) / b;
+    const double rho = std::hypot(u, w);
+    const double gradient = std::hypot(u / a, w / b) / std::max(rho, 1e-9);
+    const double side = rho < 1e-9 ? -std::min(a, b) : (rho - 1.0) / gradient;
+    const double above = q.y() - top;
+    if (above <= 0.0) return side;
+    return side > 0.0 ? std::hypot(side, above) : std::max(side, above);
+  }
+
+  // The weight of a depth point at palm-frame q: 1 up to kReachMm beyond the wrist, falling
+  // linearly to 0 over the next kFadeMm, so that a point's residual does not jump as the pose moves.
+  static double Reach(const Eigen::Vector3d& q) {
+    return std::clamp((q.y() + kReachMm + kFadeMm) / kFadeMm, 0.0, 1.0);
   }
 };
 
@@ -141,14 +210,15 @@ class GeometryTerm {
     return static_cast<int>(f.points.size()) + 2 * options_.samples_per_bone * static_cast<int>(model.bones.size() - 1);
   }
 
-  void Residuals(const HandModel& model, const Pose& pose, const FrameData& f, double* r) const {
+  void Residuals(const HandModel& model, const ForearmSurface& forearm, const Pose& pose, const FrameData& f,
+                 double* r) const {
     HandKinematics hand(model);
     hand.Update(pose);
     const PosedSurface surface(model, hand);
     for (const Eigen::Vector3d& p : f.points) {
-      // Points beyond the wrist are the forearm, which the hand model lacks.
-      const bool forearm = (surface.world_to_palm * p).y() < 0.0;
-      *r++ = forearm ? 0.0 : std::clamp(surface.Distance(p), -options_.outlier_mm, options_.outlier_mm);
+      const Eigen::Vector3d q = surface.world_to_palm * p;
+      const double d = std::min(surface.Distance(p), forearm.Distance(q));
+      *r++ = ForearmSurface::Reach(q) * std::clamp(d, -options_.outlier_mm, options_.outlier_mm);
     }
     const double focal = camera_.MeanFocal();
     for (const Capsule& c : surface.capsules) {
@@ -228,7 +298,7 @@ class JointFit {
     ShapeBounds(options_, &lower_, &upper_);
   }
 
-  int size() const { return kNumShape + kNumParams * static_cast<int>(frames_.size()); }
+  int size() const { return kNumShared + kNumParams * static_cast<int>(frames_.size()); }
 
   // What a run moves.
   enum class Free { kGlobal, kPoses, kAll };
@@ -267,9 +337,12 @@ class JointFit {
     return cost;
   }
 
-  Pose PoseOf(const Eigen::VectorXd& x, int i) const { return x.segment<kNumParams>(kNumShape + kNumParams * i); }
+  Pose PoseOf(const Eigen::VectorXd& x, int i) const { return x.segment<kNumParams>(kNumShared + kNumParams * i); }
   ShapeVector ShapeOf(const Eigen::VectorXd& x) const { return x.head<kNumShape>(); }
   HandModel ModelOf(const ShapeVector& q) const { return ApplyProportions(base_, ToProportions(q), false); }
+  ForearmSurface ForearmOf(const HandModel& model, const Eigen::VectorXd& x) const {
+    return ForearmSurface(model, x.segment<kNumForearm>(kNumShape));
+  }
 
   // The poses in x place the base model: a shape keeps each frame's palm-centre site where the
   // base model at that pose has it (the shape scales about the wrist), so that the overall size
@@ -287,7 +360,7 @@ class JointFit {
   double DepthRms(const Eigen::VectorXd& x, int i) const {
     const HandModel model = ModelOf(ShapeOf(x));
     std::vector<double> r(geometry_.Count(model, frames_[i]));
-    geometry_.Residuals(model, Actual(model, PoseOf(x, i)), frames_[i], r.data());
+    geometry_.Residuals(model, ForearmOf(model, x), Actual(model, PoseOf(x, i)), frames_[i], r.data());
     double sum = 0;
     int n = 0;
     for (size_t k = 0; k < frames_[i].points.size(); ++k) {
@@ -307,9 +380,10 @@ class JointFit {
  private:
   Eigen::VectorXd Project(Eigen::VectorXd x) const {
     x.head<kNumShape>() = x.head<kNumShape>().cwiseMax(lower_).cwiseMin(upper_);
+    x.segment<kNumForearm>(kNumShape) = x.segment<kNumForearm>(kNumShape).cwiseMax(kForearmFactorMin).cwiseMin(kForearmFactorMax);
     const HandModel model = ModelOf(ShapeOf(x));
     for (size_t i = 0; i < frames_.size(); ++i) {
-      x.segment<kNumParams>(kNumShape + kNumParams * i) = ClampToLimits(model, PoseOf(x, static_cast<int>(i)));
+      x.segment<kNumParams>(kNumShared + kNumParams * i) = ClampToLimits(model, PoseOf(x, static_cast<int>(i)));
     }
     return x;
   }
@@ -329,19 +403,20 @@ class JointFit {
 
   Eigen::VectorXd Assemble(const HandModel& model, const Eigen::VectorXd& x, SogTerm* sog,
                            std::vector<SogEnergy>* energies) const {
-    int count = kNumShape;
+    int count = kNumShared;
     for (const FrameData& f : frames_) count += geometry_.Count(model, f) + 1;
     Eigen::VectorXd r(count);
+    const ForearmSurface forearm = ForearmOf(model, x);
     int at = 0;
     for (size_t i = 0; i < frames_.size(); ++i) {
       const Pose pose = Actual(model, PoseOf(x, static_cast<int>(i)));
-      geometry_.Residuals(model, pose, frames_[i], r.data() + at);
+      geometry_.Residuals(model, forearm, pose, frames_[i], r.data() + at);
       at += geometry_.Count(model, frames_[i]);
       const SogEnergy e = sog->Evaluate(static_cast<int>(i), pose);
       if (energies) energies->push_back(e);
       r[at++] = options_.sog_weight > 0 ? std::sqrt(options_.sog_weight * std::max(1.0 - e.value, 1e-12)) : 0.0;
     }
-    r.tail<kNumShape>() = std::sqrt(options_.shape_prior_weight) * (ShapeOf(x).array() - 1.0).matrix();
+    r.tail<kNumShared>() = std::sqrt(options_.shape_prior_weight) * (x.head<kNumShared>().array() - 1.0).matrix();
     return r;
   }
 
@@ -351,6 +426,7 @@ class JointFit {
     const HandModel model = ModelOf(ShapeOf(x));
     // Pose columns: geometry by forward differences within the frame's block, SoG analytically.
     SogTerm sog(model, rig_, config_, AllImageSoGs());
+    const ForearmSurface forearm = ForearmOf(model, x);
     int at = 0;
     for (size_t i = 0; i < frames_.size(); ++i) {
       const int n = geometry_.Count(model, frames_[i]);
@@ -361,19 +437,19 @@ class JointFit {
         const double h = k < 3 ? 1e-3 : 1e-5;
         Pose ph = pose;
         ph[k] += h;
-        geometry_.Residuals(model, ph, frames_[i], rh.data());
-        for (int m = 0; m < n; ++m) J(at + m, kNumShape + kNumParams * i + k) = (rh[m] - r[at + m]) / h;
+        geometry_.Residuals(model, forearm, ph, frames_[i], rh.data());
+        for (int m = 0; m < n; ++m) J(at + m, kNumShared + kNumParams * i + k) = (rh[m] - r[at + m]) / h;
       }
       const SogEnergy e = sog.Evaluate(static_cast<int>(i), pose);
       const double rs = r[at + n];
       for (int k = 0; k < free_params && rs > 0; ++k) {  // rs = 0: the SoG term is off (weight 0)
-        J(at + n, kNumShape + kNumParams * i + k) = -options_.sog_weight * e.gradient[k] / (2.0 * rs);
+        J(at + n, kNumShared + kNumParams * i + k) = -options_.sog_weight * e.gradient[k] / (2.0 * rs);
       }
       at += n + 1;
     }
     if (free != Free::kAll) return J;
-    // Shape columns: everything by forward differences.
-    for (int k = 0; k < kNumShape; ++k) {
+    // Shape and forearm columns: everything by forward differences.
+    for (int k = 0; k < kNumShared; ++k) {
       Eigen::VectorXd xh = x;
       xh[k] += 1e-4;
       const Eigen::VectorXd rh = Residuals(xh);
@@ -535,9 +611,9 @@ TrackerConfig FitTrackerConfig(TrackerConfig c) {
 // x for the start poses with the overall scale `size` (the poses place the base model).
 Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, int length) {
   Eigen::VectorXd x(length);
-  x.head<kNumShape>().setOnes();
+  x.head<kNumShared>().setOnes();
   x[0] = size;
-  for (size_t i = 0; i < frames.size(); ++i) x.segment<kNumParams>(kNumShape + kNumParams * i) = frames[i].start;
+  for (size_t i = 0; i < frames.size(); ++i) x.segment<kNumParams>(kNumShared + kNumParams * i) = frames[i].start;
   return x;
 }
 
@@ -683,9 +759,9 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
                 std::to_string(limit) + " mm in the others); fit-model needs at least two");
   }
   frames = std::move(kept);
-  Eigen::VectorXd y(kNumShape + kNumParams * frames.size());
-  y.head<kNumShape>() = x.head<kNumShape>();
-  for (size_t i = 0; i < frames.size(); ++i) y.segment<kNumParams>(kNumShape + kNumParams * i) = kept_poses[i];
+  Eigen::VectorXd y(kNumShared + kNumParams * frames.size());
+  y.head<kNumShared>() = x.head<kNumShared>();
+  for (size_t i = 0; i < frames.size(); ++i) y.segment<kNumParams>(kNumShared + kNumParams * i) = kept_poses[i];
   x = y;
   JointFit refit(base, reader.rig(), fit_config, backgrounds, &frames, options);
   if (!result.unfitted.empty()) refit.Run(&x, options.iterations, JointFit::Free::kAll);
@@ -740,6 +816,7 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
     next.shape.global_scale *= first.global_scale;
     next.shape.palm_width_scale *= first.palm_width_scale;
     for (int f = 0; f < kNumFingers; ++f) next.shape.finger_scale[f] *= first.finger_scale[f];
+    next.shape = SnapToBounds(next.shape, options);
     const HandModel measured = next.model;  // its colours were measured at this round's poses
     next.model = ApplyProportions(base, next.shape, /*rebuild_mesh=*/true);
     for (size_t j = 0; j < next.model.gaussians.size(); ++j) {

@@ -7,7 +7,8 @@
 // together by Levenberg-Marquardt on
 //   E = Σ_frames [ Σ_points ρ(D(p))² + Σ_samples (S(s)² + F(s)²) + w_sog (1 − ε_i) ] + priors,
 // where D is the signed distance of a depth point p to the model's surface (a tapered capsule
-// per bone, a box for the palm), S the distance (mm) outside the depth silhouette of a sample on
+// per bone, the mesh's rounded slab for the palm) or to the forearm next to the wrist (an elliptic
+// cylinder whose size is fitted too), S the distance (mm) outside the depth silhouette of a sample on
 // a bone's axis, F how far a sample's front surface lies in front of the measured depth (free
 // space the model must not fill), ε_i the SoG consistency energy of frame i on the RGB views
 // (sog_tracker.h). The shape is HandProportions (overall scale, palm width, one scale per

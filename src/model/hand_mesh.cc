@@ -152,6 +152,26 @@ float ColourVariation(const Eigen::Vector3f& v) {
 
 }  // namespace
 
+double PalmSlabDistance(const HandModel& model, const Eigen::Vector3d& q) {
+  // The slab's implicit form: F = (|x/a|^(2/e2) + |y/b|^(2/e2))^(e2/e1) + |z/c|^(2/e1) = 1, with
+  // e1 the rim and e2 the outline exponent of PalmSlab's parametrisation; G = F^(e1/2).
+  const double e1 = kPalmRimExponent, e2 = kPalmOutlineExponent;
+  const Eigen::Vector3d& h = model.palm_half_extents;
+  const Eigen::Vector3d u = (q - model.palm_slab_centre).cwiseQuotient(h);
+  const Eigen::Vector3d a = u.cwiseAbs().cwiseMax(1e-12);
+  const double px = std::pow(a.x(), 2 / e2), py = std::pow(a.y(), 2 / e2), pz = std::pow(a.z(), 2 / e1);
+  const double s = px + py;
+  const double outline = std::pow(s, e2 / e1);
+  const double f = outline + pz;
+  // ∂F/∂u per axis (the sign does not change |∇|), then through u = q / h.
+  const double ds = (e2 / e1) * outline / s;  // ∂(s^(e2/e1))/∂s
+  const Eigen::Vector3d df((ds * (2 / e2) * px / a.x()) / h.x(), (ds * (2 / e2) * py / a.y()) / h.y(),
+                           ((2 / e1) * pz / a.z()) / h.z());
+  const double g = std::pow(f, e1 / 2);
+  const double dg = (e1 / 2) * g / f * df.norm();
+  return dg > 1e-12 ? (g - 1.0) / dg : -h.minCoeff();
+}
+
 HandMesh BuildHandMesh(const HandModel& model) {
   HandMesh mesh;
   if (model.bones.empty()) return mesh;

@@ -37,6 +37,7 @@ struct LengthErrors {
   double mean_mm = 0;  // mean |fitted - true| over the bones
   double worst_mm = 0;
   int failing = 0;     // bones beyond both 5 % and 3 mm
+  double palm_percent = 0;  // the palm bone (wrist to knuckles): fitted / true - 1, in %
 };
 
 LengthErrors Compare(const HandModel& fitted, const HandModel& truth) {
@@ -47,6 +48,7 @@ LengthErrors Compare(const HandModel& fitted, const HandModel& truth) {
     e.worst_mm = std::max(e.worst_mm, mm);
     if (mm > 3.0 && mm / t > 0.05) ++e.failing;
   }
+  e.palm_percent = 100.0 * (fitted.bones[0].length / truth.bones[0].length - 1.0);
   return e;
 }
 
@@ -62,7 +64,7 @@ void Print(const char* what, const HandModelFitResult& fit, const LengthErrors& 
             << fit.shape.palm_width_scale << ", fingers";
   for (double f : fit.shape.finger_scale) std::cout << " " << f;
   std::cout << std::setprecision(2) << "; bone length error mean " << e.mean_mm << " mm, worst " << e.worst_mm << " mm, "
-            << e.failing << " beyond 5 % and 3 mm; skin " << fit.skin_rgb.transpose() << "; " << fit.seconds << " s\n";
+            << e.failing << " beyond 5 % and 3 mm; palm bone " << e.palm_percent << " %; skin " << fit.skin_rgb.transpose() << "; " << fit.seconds << " s\n";
 }
 
 class HandModelFitTest : public ::testing::TestWithParam<Mismatch> {};
@@ -79,8 +81,12 @@ INSTANTIATE_TEST_SUITE_P(Hands, HandModelFitTest,
                          [](const auto& info) { return std::string(info.param.name); });
 
 // The energy's minimum is the rendered hand: started from the true poses (and the default
-// model's shape), the joint fit of shape and poses finds every finger bone within 5 % or 3 mm.
-// This checks the objective and the optimiser; the start from depth is the next test.
+// model's shape), the joint fit of shape and poses finds every finger bone within 5 % or 3 mm,
+// and the palm's own length (wrist to knuckles) within 5 %, which only the forearm next to the
+// wrist shows. This checks the objective and the optimiser; the start from depth is the next test.
+// Measured palm bone: +2.2, -1.2, -2.0, -3.4 % (scale 0.85, 0.92, 1.08, 1.15), -0.9, -0.5,
+// -0.1 % (shape 1-3); before the forearm was in the depth term: -0.9, -4.2, -6.5, -6.2, -3.4,
+// -3.8, -3.3 %, the palm always short and the fingers long.
 TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
   const fs::path dir = Calibration(GetParam().name, GetParam().flags);
   DatasetReader reader;
@@ -98,16 +104,18 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
   const LengthErrors e = Compare(fit.model, truth);
   Print("from the true poses", fit, e);
   EXPECT_EQ(e.failing, 0) << "worst bone " << e.worst_mm << " mm";
+  EXPECT_LE(std::abs(e.palm_percent), 5.0);
   EXPECT_TRUE(fit.clamped.empty());
 }
 
 // From depth alone, as fit-model runs: the start poses come from tracking the sequence with the
 // default model. The bar, every finger bone within 5 % or 3 mm of the rendered hand's, on
 // all seven hands; a mismatched size must also at least halve the default model's length error.
-// Measured (mean / worst bone length error, mm; the default model's mean in brackets): scale 0.85
-// 0.60 / 1.34 (4.42), 0.92 0.58 / 0.95 (2.36), 1.08 0.71 / 2.41 (2.36), 1.15 1.07 / 2.73 (4.42);
-// shape 1 0.83 / 1.84 (1.35), 2 1.04 / 2.58 (1.64), 3 0.80 / 1.68 (0.62: that hand is close to
-// the default already).
+// Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
+// the palm bone's error): scale 0.85 1.05 / 2.18 (4.42; -5.9 %), 0.92 0.78 / 2.12 (2.36; -2.0 %),
+// 1.08 0.79 / 2.39 (2.36; -0.8 %), 1.15 1.47 / 2.24 (4.42; -4.3 %); shape 1 1.11 / 2.89 (1.35;
+// -9.4 %), 2 1.04 / 2.62 (1.64; -2.1 %), 3 0.42 / 0.78 (0.62: that hand is close to the default
+// already; -2.8 %). The palm bone is not held here: from depth it is beyond 5 % on two hands.
 TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
   const fs::path dir = Calibration(GetParam().name, GetParam().flags);
   DatasetReader reader;

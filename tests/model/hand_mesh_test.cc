@@ -5,7 +5,9 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <map>
+#include <numbers>
 #include <numeric>
 #include <random>
 
@@ -148,6 +150,51 @@ TEST(HandMesh, PalmVerticesLieInsideThePalmSlab) {
     const Eigen::Vector3d d = model.mesh.rest_vertices[i].cast<double>() - model.palm_slab_centre;
     EXPECT_LE((d.cwiseAbs() - model.palm_half_extents).maxCoeff(), 1e-3);
   }
+}
+
+// PalmSlabDistance: zero on the palm's mesh vertices, exact on the slab's axes, and within a
+// fraction of a millimetre of the true distance (to a dense sampling of the slab's surface) for
+// points up to about 2 mm off it, the band a depth point's residual lives in.
+TEST(HandMesh, PalmSlabDistanceIsTheDistanceToThePalmsSurface) {
+  const HandModel model = DefaultHandModel();
+  for (size_t i = 0; i < model.mesh.rest_vertices.size(); ++i) {
+    if (model.mesh.skin[i].bone[0] != 0) continue;
+    EXPECT_NEAR(PalmSlabDistance(model, model.mesh.rest_vertices[i].cast<double>()), 0.0, 1e-3) << "vertex " << i;
+  }
+  const Eigen::Vector3d c = model.palm_slab_centre, h = model.palm_half_extents;
+  EXPECT_NEAR(PalmSlabDistance(model, c + Eigen::Vector3d(0, 0, h.z() + 5)), 5.0, 1e-9);
+  EXPECT_NEAR(PalmSlabDistance(model, c - Eigen::Vector3d(0, 0, h.z() - 3)), -3.0, 1e-9);
+  EXPECT_NEAR(PalmSlabDistance(model, c + Eigen::Vector3d(h.x() + 4, 0, 0)), 4.0, 1e-9);
+  EXPECT_NEAR(PalmSlabDistance(model, c - Eigen::Vector3d(0, h.y() + 2, 0)), 2.0, 1e-9);
+
+  // The slab's surface, densely: the parametrisation of BuildHandMesh at 400 x 400.
+  auto signed_pow = [](double t, double e) { return std::copysign(std::pow(std::abs(t), e), t); };
+  std::vector<Eigen::Vector3d> surface;
+  for (int i = 1; i < 400; ++i) {
+    for (int j = 0; j < 400; ++j) {
+      const double lat = -std::numbers::pi / 2 + std::numbers::pi * i / 400, lon = 2 * std::numbers::pi * j / 400;
+      const double rim = signed_pow(std::cos(lat), 0.5);
+      surface.push_back(c + Eigen::Vector3d(h.x() * rim * signed_pow(std::cos(lon), 0.35),
+                                            h.y() * rim * signed_pow(std::sin(lon), 0.35),
+                                            h.z() * signed_pow(std::sin(lat), 0.5)));
+    }
+  }
+  std::mt19937 rng(3);
+  std::uniform_int_distribution<size_t> pick(0, surface.size() - 1);
+  std::uniform_real_distribution<double> offset(-1.2, 1.2);
+  double sum = 0, worst = 0;
+  constexpr int kPoints = 200;
+  for (int k = 0; k < kPoints; ++k) {
+    const Eigen::Vector3d q = surface[pick(rng)] + Eigen::Vector3d(offset(rng), offset(rng), offset(rng));
+    double nearest = 1e9;
+    for (const Eigen::Vector3d& s : surface) nearest = std::min(nearest, (s - q).norm());
+    const double d = PalmSlabDistance(model, q);
+    const double error = std::abs(std::abs(d) - nearest);
+    sum += error;
+    worst = std::max(worst, error);
+  }
+  EXPECT_LE(sum / kPoints, 0.1);
+  EXPECT_LE(worst, 1.0);
 }
 
 TEST(HandMesh, PosedAtRestItIsTheRestMeshMovedRigidly) {
