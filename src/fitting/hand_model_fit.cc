@@ -30,6 +30,8 @@ using ShapeVector = Eigen::Matrix<double, kNumShape, 1>;
 constexpr int kNumForearm = 4;
 constexpr int kNumShared = kNumShape + kNumForearm;
 constexpr double kForearmFactorMin = 0.0, kForearmFactorMax = 2.0;
+// Where frame i's pose starts in x; PoseAt(n) is the length of x for n frames.
+constexpr int PoseAt(int i) { return kNumShared + kNumParams * i; }
 
 HandProportions ToProportions(const ShapeVector& q) {
   HandProportions p;
@@ -128,9 +130,10 @@ struct PosedSurface {
     world_to_palm = hand.BoneToWorld(0).inverse();
   }
 
-  // Signed distance of p to the surface, mm (negative inside).
-  double Distance(const Eigen::Vector3d& p) const {
-    double d = PalmSlabDistance(model, world_to_palm * p);
+  // Signed distance of p to the surface, mm (negative inside); q is p in the palm frame
+  // (world_to_palm * p), which the caller has at hand.
+  double Distance(const Eigen::Vector3d& p, const Eigen::Vector3d& q) const {
+    double d = PalmSlabDistance(model, q);
     for (const Capsule& c : capsules) {
       const Eigen::Vector3d ab = c.b - c.a;
       const double t = std::clamp((p - c.a).dot(ab) / std::max(ab.squaredNorm(), 1e-9), 0.0, 1.0);
@@ -217,7 +220,7 @@ class GeometryTerm {
     const PosedSurface surface(model, hand);
     for (const Eigen::Vector3d& p : f.points) {
       const Eigen::Vector3d q = surface.world_to_palm * p;
-      const double d = std::min(surface.Distance(p), forearm.Distance(q));
+      const double d = std::min(surface.Distance(p, q), forearm.Distance(q));
       *r++ = ForearmSurface::Reach(q) * std::clamp(d, -options_.outlier_mm, options_.outlier_mm);
     }
     const double focal = camera_.MeanFocal();
@@ -298,7 +301,7 @@ class JointFit {
     ShapeBounds(options_, &lower_, &upper_);
   }
 
-  int size() const { return kNumShared + kNumParams * static_cast<int>(frames_.size()); }
+  int size() const { return PoseAt(static_cast<int>(frames_.size())); }
 
   // What a run moves.
   enum class Free { kGlobal, kPoses, kAll };
@@ -337,7 +340,7 @@ class JointFit {
     return cost;
   }
 
-  Pose PoseOf(const Eigen::VectorXd& x, int i) const { return x.segment<kNumParams>(kNumShared + kNumParams * i); }
+  Pose PoseOf(const Eigen::VectorXd& x, int i) const { return x.segment<kNumParams>(PoseAt(i)); }
   ShapeVector ShapeOf(const Eigen::VectorXd& x) const { return x.head<kNumShape>(); }
   HandModel ModelOf(const ShapeVector& q) const { return ApplyProportions(base_, ToProportions(q), false); }
   ForearmSurface ForearmOf(const HandModel& model, const Eigen::VectorXd& x) const {
@@ -383,7 +386,7 @@ class JointFit {
     x.segment<kNumForearm>(kNumShape) = x.segment<kNumForearm>(kNumShape).cwiseMax(kForearmFactorMin).cwiseMin(kForearmFactorMax);
     const HandModel model = ModelOf(ShapeOf(x));
     for (size_t i = 0; i < frames_.size(); ++i) {
-      x.segment<kNumParams>(kNumShared + kNumParams * i) = ClampToLimits(model, PoseOf(x, static_cast<int>(i)));
+      x.segment<kNumParams>(PoseAt(i)) = ClampToLimits(model, PoseOf(x, static_cast<int>(i)));
     }
     return x;
   }
@@ -438,12 +441,12 @@ class JointFit {
         Pose ph = pose;
         ph[k] += h;
         geometry_.Residuals(model, forearm, ph, frames_[i], rh.data());
-        for (int m = 0; m < n; ++m) J(at + m, kNumShared + kNumParams * i + k) = (rh[m] - r[at + m]) / h;
+        for (int m = 0; m < n; ++m) J(at + m, PoseAt(i) + k) = (rh[m] - r[at + m]) / h;
       }
       const SogEnergy e = sog.Evaluate(static_cast<int>(i), pose);
       const double rs = r[at + n];
       for (int k = 0; k < free_params && rs > 0; ++k) {  // rs = 0: the SoG term is off (weight 0)
-        J(at + n, kNumShared + kNumParams * i + k) = -options_.sog_weight * e.gradient[k] / (2.0 * rs);
+        J(at + n, PoseAt(i) + k) = -options_.sog_weight * e.gradient[k] / (2.0 * rs);
       }
       at += n + 1;
     }
@@ -613,7 +616,7 @@ Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, i
   Eigen::VectorXd x(length);
   x.head<kNumShared>().setOnes();
   x[0] = size;
-  for (size_t i = 0; i < frames.size(); ++i) x.segment<kNumParams>(kNumShared + kNumParams * i) = frames[i].start;
+  for (size_t i = 0; i < frames.size(); ++i) x.segment<kNumParams>(PoseAt(i)) = frames[i].start;
   return x;
 }
 
@@ -759,9 +762,9 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
                 std::to_string(limit) + " mm in the others); fit-model needs at least two");
   }
   frames = std::move(kept);
-  Eigen::VectorXd y(kNumShared + kNumParams * frames.size());
+  Eigen::VectorXd y(PoseAt(static_cast<int>(frames.size())));
   y.head<kNumShared>() = x.head<kNumShared>();
-  for (size_t i = 0; i < frames.size(); ++i) y.segment<kNumParams>(kNumShared + kNumParams * i) = kept_poses[i];
+  for (size_t i = 0; i < frames.size(); ++i) y.segment<kNumParams>(PoseAt(i)) = kept_poses[i];
   x = y;
   JointFit refit(base, reader.rig(), fit_config, backgrounds, &frames, options);
   if (!result.unfitted.empty()) refit.Run(&x, options.iterations, JointFit::Free::kAll);
