@@ -3,7 +3,8 @@
 // x 30 model Gaussians, and a tracked frame's: 300 image Gaussians and 165 background leaves
 // (SimilarityOptions::background_weight) per camera, as the synthetic sequences give after
 // KeepBackgroundNearForeground. The double CPU reference, the tracker's vectorised CPU
-// path (sog_energy_simd.cc) and the Vulkan shader (upload
+// path (sog_energy_simd.cc), the fit's per-leaf float path (sog_energy_per_leaf.cc) and the
+// Vulkan shader (upload
 // + two dispatches + download, what a gradient step pays) side by side; the
 // Vulkan rows also report the GPU kernel time (kernel_us). Run:
 // build/bench/sog_energy_bench --benchmark_out=sog.json
@@ -96,6 +97,11 @@ void BM_SogEnergySimd(benchmark::State& state) {
   Run(state, *cpu);
 }
 
+void BM_SogEnergyPerLeaf(benchmark::State& state) {
+  auto cpu = MakePerLeafSimilarityEvaluator({});
+  Run(state, *cpu);
+}
+
 void BM_SogEnergyVulkan(benchmark::State& state) {
   gpu::Context* ctx = BenchVulkanContext();
   if (ctx == nullptr) {
@@ -108,6 +114,7 @@ void BM_SogEnergyVulkan(benchmark::State& state) {
 
 BENCHMARK(BM_SogEnergyCpu)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_SogEnergySimd)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
+BENCHMARK(BM_SogEnergyPerLeaf)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
 BENCHMARK(BM_SogEnergyVulkan)->Args({500, 0})->Args({2000, 0})->Args({300, 165})->Unit(benchmark::kMicrosecond)->UseRealTime();
 
 }  // namespace

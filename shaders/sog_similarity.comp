@@ -65,32 +65,42 @@ shared uint flows[WG];  // 1 where the invocation's image Gaussian is not clampe
 
 uint RowStride() { return 2u + 3u * push.model_count; }
 
+// Every value below is `precise`, so the compiler may neither fuse a multiply and an add nor
+// reorder, and the CPU path (src/generative/sog_energy_simd.cc) performs the same IEEE operations
+// in the same order. No fma(): lavapipe (Mesa 22.3) computes fma() as a multiply and an add, each
+// rounded (measured), while a GPU fuses it; with explicit products and sums every device rounds
+// alike wherever its arithmetic is IEEE. Divisions are reciprocals (1/x), which a driver cannot
+// lower differently from a division a/b.
+
 // Wendland phi_{3,1} of the HSV distance, as ColourSimilarity in colour_similarity.cc, for an
 // image colour `a` and a model colour given as hi + lo. Near the edge of the support d = u^4 (4r+1)
 // with u = 1 - r is ill-conditioned (a relative error of 4 δr / u), so u is formed as
-// (1 - r²)/(1 + r) with 1 - r² accumulated by fused multiply-adds (one rounding each; `precise`
-// keeps them fused) from an exactly wrapped difference.
+// (1 - r²)/(1 + r), 1 - r² accumulated from 1 from an exactly wrapped difference.
 float ColourSimilarity(vec3 a, vec3 b_hi, vec3 b_lo) {
-  vec3 diff = (a - b_hi) - b_lo;
-  diff.x -= round(diff.x);  // hue: a fraction of a turn, wrapped into [-0.5, 0.5]
-  diff *= vec3(push.hue_weight, 1.0, 1.0) * push.inv_colour_radius;
-  precise float one_minus_r2 = fma(-diff.z, diff.z, 1.0);
-  one_minus_r2 = fma(-diff.y, diff.y, one_minus_r2);
-  one_minus_r2 = fma(-diff.x, diff.x, one_minus_r2);
+  precise vec3 diff = (a - b_hi) - b_lo;
+  diff.x -= roundEven(diff.x);  // hue: a fraction of a turn, wrapped into [-0.5, 0.5]
+  precise float hue_scale = push.hue_weight * push.inv_colour_radius;
+  diff *= vec3(hue_scale, push.inv_colour_radius, push.inv_colour_radius);
+  precise float one_minus_r2 = 1.0 - diff.z * diff.z;
+  one_minus_r2 = one_minus_r2 - diff.y * diff.y;
+  one_minus_r2 = one_minus_r2 - diff.x * diff.x;
   if (one_minus_r2 <= 0.0) return 0.0;  // outside the support
-  const float r = sqrt(dot(diff, diff));
-  const float u = one_minus_r2 / (1.0 + r);
-  return (u * u) * (u * u) * (4.0 * r + 1.0);
+  precise float r = sqrt((diff.x * diff.x + diff.y * diff.y) + diff.z * diff.z);
+  precise float u = one_minus_r2 * (1.0 / (1.0 + r));
+  precise float u2 = u * u;
+  precise float d = (u2 * u2) * (4.0 * r + 1.0);
+  return d;
 }
 
-// exp(-x) for x in [0, 104] to a few ulp. GLSL allows exp() an error of 3 + 2|x| ulp (lavapipe's
-// uses all of it), too much for 1e-4 on gradients that are sums of many cancelling terms.
-// Cody-Waite reduction x = n ln2 + r, |r| <= ln2/2, then a degree-7 Taylor polynomial of exp(-r)
-// (truncation error 0.35^8/8! < 6e-9).
+// exp(-x) for x in [0, 87] to a few ulp, always a normal float. GLSL allows exp() an error of
+// 3 + 2|x| ulp (lavapipe's uses all of it), too much for 1e-4 on gradients that are sums of many
+// cancelling terms. Cody-Waite reduction x = n ln2 + r, |r| <= ln2/2 (ln 2 = hi + lo, n hi exact),
+// then a degree-7 Taylor polynomial of exp(-r) (truncation error 0.35^8/8! < 6e-9), times 2^-n
+// built from its exponent bits (n <= 126: a normal float).
 float ExpNeg(float x) {
-  const float n = round(x * 1.44269504);
-  const float r = (x - n * 0.693145751953125) - n * 1.42860677e-6;  // ln 2 = hi + lo, n hi exact
-  float p = 1.0 / 5040.0;
+  precise float n = roundEven(x * 1.44269504);
+  precise float r = (x - n * 0.693145751953125) - n * 1.42860677e-6;
+  precise float p = 1.0 / 5040.0;
   p = p * -r + 1.0 / 720.0;
   p = p * -r + 1.0 / 120.0;
   p = p * -r + 1.0 / 24.0;
@@ -98,7 +108,8 @@ float ExpNeg(float x) {
   p = p * -r + 0.5;
   p = p * -r + 1.0;
   p = p * -r + 1.0;
-  return ldexp(p, -int(n));
+  precise float e = p * uintBitsToFloat(uint(127 - int(n)) << 23u);
+  return e;
 }
 
 struct ImageG {
@@ -116,36 +127,36 @@ float PairEnergy(ImageG g, uint camera, uint j, out vec3 grad) {
   const vec4 mean = uintBitsToFloat(words[at]);
   const vec4 m = uintBitsToFloat(words[at + 1u]);  // (σ, a = w 2π σ², h, s)
   if (m.y == 0.0) return 0.0;
-  const vec2 e = (g.mean - mean.xy) - mean.zw;  // μi - μj
-  const float d2 = dot(e, e);
+  precise vec2 e = (g.mean - mean.xy) - mean.zw;  // μi - μj
+  precise float d2 = e.x * e.x + e.y * e.y;
   const float sigma = m.x;
-  const float sj2 = sigma * sigma;
-  const float s = g.sigma2 + sj2;
-  const float inv_s = 1.0 / s;
-  // x = D²/S refined (exp(-x) turns an error in x into x times it): the rounding errors of σj²
-  // (a fused multiply-add), of the sum (Fast2Sum, exact when σi² >= σj²) and of the quotient are
-  // corrected. Measured: the shader's largest gradient error on the CPU-vs-GPU scenes with
-  // background leaves 1.15e-4 -> 9.3e-5 (an exact TwoSum gave 1.26e-4: at this level the errors
-  // are a few float ulps of the largest component and move with any change of rounding).
-  precise float sj2_error = fma(sigma, sigma, -sj2);
-  precise float s_error = (g.sigma2 - s) + sj2 + sj2_error;  // S ≈ s + s_error
+  precise float sj2 = sigma * sigma;
+  precise float s = g.sigma2 + sj2;
+  precise float inv_s = 1.0 / s;
+  // x = D²/S refined (exp(-x) turns an error in x into x times it): the rounding error of the sum
+  // (Fast2Sum, exact when σi² >= σj²) and, in part, that of the quotient are corrected.
+  // Measured: the shader's largest gradient error on the CPU-vs-GPU scenes with background leaves
+  // 1.15e-4 -> 9.3e-5 (at this level the errors are a few float ulps of the largest component and
+  // move with any change of rounding).
+  precise float s_error = (g.sigma2 - s) + sj2;  // S ≈ s + s_error
   precise float x0 = d2 * inv_s;
-  precise float x = x0 + (fma(-x0, s, d2) - x0 * s_error) * inv_s;
-  if (x > 104.0) return 0.0;  // exp(-x) is 0 in float (denormals included)
+  precise float x = x0 + ((d2 - x0 * s) - x0 * s_error) * inv_s;
+  if (x > 87.0) return 0.0;  // exp(-87) ~ 2e-38: the smallest normal float
   const vec4 lo = uintBitsToFloat(words[at + 2u]);  // (v, h_lo, s_lo, v_lo)
   const float d = g.background != 0.0 ? g.background : ColourSimilarity(g.colour, vec3(m.zw, lo.x), lo.yzw);
   if (d == 0.0) return 0.0;
-  const float energy = m.y * d * (g.sigma2 * inv_s) * ExpNeg(x);
+  precise float energy = ((m.y * d) * (g.sigma2 * inv_s)) * ExpNeg(x);
   // 2/σj - 2σj/S + 2σj D²/S² rearranged without cancellation: 2 (σi² + σj² D²/S) / (σj S).
-  const float sigma_factor = 2.0 * (g.sigma2 + sj2 * x) * inv_s / sigma;
-  grad = energy * vec3(2.0 * e * inv_s, sigma_factor);
+  precise float sigma_factor = ((2.0 * (g.sigma2 + sj2 * x)) * inv_s) * (1.0 / sigma);
+  precise vec3 terms3 = vec3(energy * ((2.0 * e.x) * inv_s), energy * ((2.0 * e.y) * inv_s), energy * sigma_factor);
+  grad = terms3;
   return energy;
 }
 
 // Sums terms[slot * WG + u] over the invocations u that pass gradient (flows[u] != 0), in
 // invocation order.
 float SumOverWorkgroup(uint slot) {
-  float sum = 0.0;
+  precise float sum = 0.0;
   for (uint u = 0u; u < WG; ++u) {
     if (flows[u] != 0u) sum += terms[slot * WG + u];
   }
@@ -166,14 +177,14 @@ void BlockPartials(uint block) {
   // its energy and gradient terms together, the clamp applied when the chunk is reduced.
   // Otherwise Σ_j w_j E_ij comes first and each chunk evaluates its pairs again.
   const bool one_chunk = push.model_count <= kModelsPerChunk;
-  float sum = 0.0;
+  precise float sum = 0.0;
   vec3 grad;
   if (in_block && !one_chunk) {
     for (uint j = 0u; j < push.model_count; ++j) sum += PairEnergy(g, camera, j, grad);
   }
   const bool background = g.background != 0.0;
-  const float e_ii = background ? 0.0 : kPi * g.sigma2;
-  const float clamp = g.clamp_factor * e_ii;
+  precise float e_ii = background ? 0.0 : kPi * g.sigma2;
+  precise float clamp = g.clamp_factor * e_ii;
   for (uint j0 = 0u; j0 == 0u || j0 < push.model_count; j0 += kModelsPerChunk) {
     // The chunk's model Gaussians only (a shorter last chunk, or fewer than fit): the slots of
     // the others are never read.
@@ -201,7 +212,7 @@ void BlockPartials(uint block) {
       if (j0 + slot / 3u < push.model_count) partials[row + 2u + 3u * j0 + slot] = SumOverWorkgroup(slot);
     }
     if (j0 == 0u && t < 2u) {  // E_sim and E_self of the block: summed over all invocations
-      float e = 0.0;
+      precise float e = 0.0;
       for (uint u = 0u; u < WG; ++u) e += terms[(kEnergySlot + t) * WG + u];
       partials[row + t] = e;
     }

@@ -593,6 +593,12 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // ten forearm Gaussians 8; with the fingertip Gaussians 4 (the bounds test, 1.08, shape 1 and
 // shape 3 from depth): they move where the fingertips pull, and the fit trades finger length
 // against overall size.
+// Its energy is also rounded as before: the per-leaf float path (SimilarityOptions::
+// shader_arithmetic), not the tracker's, which rounds like the shader. Which basin a fit from
+// depth ends in depends on that rounding, through the tracked starts and the finite differences:
+// with the tracker's path 2 of the 7 fits from depth left their bounds (1.08: mean bone error
+// 1.21 mm against 1.18; 1.15: palm bone -12 %); with the double reference in its SoG term (the
+// starts tracked with the tracker's path) 3 (0.92, 1.08, 1.15).
 // The same for the discriminative stage of the starts' tracking: the paper's retrieval measure,
 // without the free-space test (RetrievalOptions::free_space_weight), which came later. It left
 // the hybrid tracker's errors as they were (4.73 -> 4.68 mm on the seven procedural sequences,
@@ -605,6 +611,7 @@ DiscriminativeOptions FitDiscriminativeOptions(DiscriminativeOptions o) {
 
 TrackerConfig FitTrackerConfig(TrackerConfig c) {
   c.similarity.background_weight = 0;
+  c.similarity.shader_arithmetic = false;
   c.forearm.gaussians = 6;
   c.forearm.sigma_per_palm_width = 0.4;
   c.fingertips.enabled = false;

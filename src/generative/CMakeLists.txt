@@ -9,6 +9,7 @@ add_library(handtrack_generative STATIC
   image_sog_vulkan.cc
   sog_energy_cpu.cc
   sog_energy_simd.cc
+  sog_energy_per_leaf.cc
   sog_energy_vulkan.cc
   model_projection.cc
   sog_tracker.cc
@@ -22,6 +23,11 @@ target_link_libraries(handtrack_generative PUBLIC handtrack_common handtrack_gpu
 set_source_files_properties(hsv_image.cc PROPERTIES COMPILE_OPTIONS -fno-trapping-math)
 # The quadtree's CPU reference must round exactly like its shaders: no fused multiply-add.
 set_source_files_properties(image_sog_cpu.cc PROPERTIES COMPILE_OPTIONS "-ffp-contract=off;-fno-trapping-math")
-# The tracker's CPU similarity: -ffast-math lets GCC vectorise expf through glibc's libmvec and
-# reassociate the per-leaf sums; it is tested against the double reference, not bit for bit.
-set_source_files_properties(sog_energy_simd.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffast-math")
+# The tracker's CPU similarity performs the shader's float operations in the shader's order, to
+# get its bits: no fused multiply-add but the explicit ones, no reassociation (no -ffast-math).
+# -fno-math-errno and -fno-trapping-math only let GCC vectorise sqrt, rounding and selects.
+set_source_files_properties(sog_energy_simd.cc PROPERTIES COMPILE_OPTIONS
+  "-O3;-ffp-contract=off;-fno-math-errno;-fno-trapping-math")
+# The per-leaf float path (the hand-model fit's): -ffast-math lets GCC vectorise expf through
+# glibc's libmvec and reassociate the per-leaf sums; it is tested against the double reference.
+set_source_files_properties(sog_energy_per_leaf.cc PROPERTIES COMPILE_OPTIONS "-O3;-ffast-math")

@@ -58,10 +58,16 @@ struct SimilarityOptions {
   // procedural sequences sog went from 15.5 to 10.3 mm (seed 2, never used to choose: 15.3 to
   // 11.2); on the Dexter 1 replays from 10.5 to 12.0 mm, while hybrid went from 8.2 to 6.3 mm.
   double background_weight = 0.25;
-  // The CPU backend's evaluator: false, the vectorised single-precision path (within 1e-4 of the
-  // reference, several times faster); true, the double-precision reference (finite-difference
-  // checks, and whoever wants the exact sums).
+  // The CPU backend's evaluator: false, the vectorised single-precision path (the shader's
+  // arithmetic: within 1e-4 of the reference, equal to the shader on lavapipe, several times
+  // faster); true, the double-precision reference (finite-difference checks, and whoever wants
+  // the exact sums).
   bool double_precision = false;
+  // Without double_precision: true, the tracker's CPU path above; false, the per-leaf float path
+  // (sog_energy_per_leaf.cc, the CPU path before it took the shader's arithmetic), which the
+  // hand-model fit keeps: which basin a fit ends in depends on the rounding of its energy
+  // (hand_model_fit.cc, FitTrackerConfig).
+  bool shader_arithmetic = true;
 };
 
 // Per camera, per model Gaussian: dE_sim/d(x, y, sigma) of its projected 2D Gaussian.
@@ -97,9 +103,13 @@ class SimilarityEvaluator {
 
 // The double-precision reference (sog_energy_cpu.cc): what every other path is tested against.
 std::unique_ptr<SimilarityEvaluator> MakeCpuSimilarityEvaluator(const SimilarityOptions& options);
-// The tracker's CPU path (sog_energy_simd.cc): single precision, vectorised, within 1e-4 of the
-// reference.
+// The tracker's CPU path (sog_energy_simd.cc): single precision, vectorised, the shader's float
+// operations in the shader's order: within 1e-4 of the reference, and the Vulkan evaluator's bits
+// wherever the device's shader arithmetic is IEEE (lavapipe).
 std::unique_ptr<SimilarityEvaluator> MakeSimdSimilarityEvaluator(const SimilarityOptions& options);
+// The per-leaf float path (sog_energy_per_leaf.cc): within 1e-4 of the reference, rounded its own
+// way. SimilarityOptions::shader_arithmetic says who uses it.
+std::unique_ptr<SimilarityEvaluator> MakePerLeafSimilarityEvaluator(const SimilarityOptions& options);
 std::unique_ptr<SimilarityEvaluator> MakeVulkanSimilarityEvaluator(gpu::Context& context,
                                                                    const SimilarityOptions& options);
 

@@ -1,181 +1,305 @@
-// The tracker's CPU path of the SoG similarity: the same E_sim and gradient as the double
-// reference (sog_energy_cpu.cc, which documents the equations), in single precision with the
-// model Gaussians in structure-of-arrays form, so that the inner loop over model Gaussians
-// vectorises (GCC maps expf to glibc's libmvec under -ffast-math, set for this file only; see
-// src/generative/CMakeLists.txt). Tested against the reference like the Vulkan shader (1e-4).
+// The tracker's CPU path of the SoG similarity: exactly what shaders/sog_similarity.comp computes
+// (its header documents the equations and the two reductions), with the same IEEE single-precision
+// operations in the same order: the same packed inputs (sog_similarity_packing.h), the same
+// per-pair formulas (no fused multiply-add, reciprocals, the same exp(-x)), Σ_j w_j E_ij per
+// image Gaussian in model order, each block's gradient terms summed in invocation order over the
+// unclamped image Gaussians, and the blocks of a camera summed in block order with Kahan
+// compensation. Where the device's shader arithmetic is IEEE (lavapipe's is), the CPU and Vulkan
+// backends therefore give the same bits, and the tracker the same poses: the tracker's decisions
+// (step lengths, restarts, the finger search) turn float rounding differences into different
+// trajectories, several mm apart on the fist sequences.
 //
-// What makes it fast, per image Gaussian i:
-// - the colour term d(c_i, c_j) depends on j only through j's colour, and the model has a few
-//   distinct colours: d is computed once per distinct colour, not once per pair;
-// - w_j 2π σj² is folded into one amplitude per model Gaussian, so a pair costs one division, one
-//   expf and a handful of multiply-adds;
-// - the pairs' terms are kept in small arrays and only added to the gradient when i is not
-//   clamped (Eq. 3), as in the reference;
-// - the colour clamp's D_i (sog_energy.h) is the largest entry of i's row of that table;
-// - a background leaf is a pair term whose colour factor is -w_b for every model Gaussian, never
-//   clamped.
-// Sums run in a fixed order (image Gaussians in quadtree order, cameras in rig order), so the
-// result is reproducible run to run.
+// This file is compiled without -ffast-math and with -ffp-contract=off (src/generative/
+// CMakeLists.txt): no fusing or reassociation. Each block's 48 image Gaussians are the lanes of
+// loops that GCC vectorises. What the shader recomputes and this path does not, without changing
+// a bit: the colour factors, kept while a frame's colours stay, and the pairs of leaves that no
+// model colour matches (BlockRow).
 #include <algorithm>
+#include <array>
+#include <bit>
 #include <cmath>
-#include <cstring>
+#include <cstdint>
 #include <future>
-#include <numbers>
 
 #include "generative/colour_table.h"
 #include "generative/sog_energy.h"
+#include "generative/sog_similarity_packing.h"
 #include "handtrack/error.h"
 
 namespace handtrack {
 namespace {
 
+using sog_internal::kBlockSize;
+using sog_internal::PackedImageGaussian;
+using sog_internal::PackedModelGaussian;
+
 // Below this many pairs a second thread costs more than it saves (std::async starts a thread).
 constexpr size_t kPairsPerThread = 100000;
+constexpr float kPi = 3.14159265358979f;  // the shader's kPi
 
-// The projected model Gaussians of one camera, padded with zero-amplitude entries.
-struct ModelArrays {
-  // Means in double: μi - μj is formed in double and only then rounded, so a pair a few pixels
-  // apart keeps float's relative precision (in float, a mean of ~200 px carries 1e-5 px of
-  // rounding, 2e-6 relative at 5 px; the shader splits its means into hi + lo floats instead).
-  std::vector<double> x, y;
-  std::vector<float> s2, amplitude, inv_sigma, sigma;
-  std::vector<int> colour;  // index into the camera's distinct colours
-  size_t count = 0;         // real (unpadded) entries
+#define HANDTRACK_SIMD_CLONES __attribute__((target_clones("arch=x86-64-v3", "default")))
+
+// One block's image Gaussians as lanes (structure of arrays); lanes past `count` are zero.
+struct Block {
+  alignas(32) float x[kBlockSize], y[kBlockSize], s2[kBlockSize], h[kBlockSize], s[kBlockSize],
+      v[kBlockSize], clamp_factor[kBlockSize], background[kBlockSize];
+  uint32_t count = 0;
 };
+
+// The colour scale of the shader's ColourSimilarity: (hue_weight / radius, 1 / radius, 1 / radius).
+struct ColourScale {
+  float hue, sv;
+};
+
+// exp(-x), the shader's ExpNeg, for x in [0, 87].
+inline float ExpNeg(float x) {
+  const float n = std::nearbyint(x * 1.44269504f);
+  const float r = (x - n * 0.693145751953125f) - n * 1.42860677e-6f;
+  float p = 1.0f / 5040.0f;
+  p = p * -r + 1.0f / 720.0f;
+  p = p * -r + 1.0f / 120.0f;
+  p = p * -r + 1.0f / 24.0f;
+  p = p * -r + 1.0f / 6.0f;
+  p = p * -r + 0.5f;
+  p = p * -r + 1.0f;
+  p = p * -r + 1.0f;
+  return p * std::bit_cast<float>(static_cast<uint32_t>(127 - static_cast<int>(n)) << 23);
+}
+
+// The shader's ColourSimilarity of lane colour (h, s, v) against model Gaussian m.
+inline float ColourSimilarity(float h, float s, float v, const PackedModelGaussian& m, ColourScale scale) {
+  float dh = (h - m.h_hi) - m.h_lo;
+  float ds = (s - m.s_hi) - m.s_lo;
+  float dv = (v - m.v_hi) - m.v_lo;
+  dh -= std::nearbyint(dh);
+  dh *= scale.hue;
+  ds *= scale.sv;
+  dv *= scale.sv;
+  float one_minus_r2 = 1.0f - dv * dv;
+  one_minus_r2 = one_minus_r2 - ds * ds;
+  one_minus_r2 = one_minus_r2 - dh * dh;
+  const float r = std::sqrt((dh * dh + ds * ds) + dv * dv);
+  const float u = one_minus_r2 * (1.0f / (1.0f + r));
+  const float u2 = u * u;
+  const float d = (u2 * u2) * (4.0f * r + 1.0f);
+  return one_minus_r2 <= 0.0f ? 0.0f : d;
+}
+
+// The colour factor of the shader's PairEnergy for the first `lanes` lanes and model Gaussian m:
+// -w_b for a background leaf, else ColourSimilarity. It depends on colours only, which stay the
+// same through a frame's evaluations, so it is kept (CameraWork::colour_d).
+HANDTRACK_SIMD_CLONES void ColourTerms(const Block& b, uint32_t lanes, const PackedModelGaussian& m,
+                                       ColourScale scale, float* __restrict colour_d) {
+  for (uint32_t u = 0; u < lanes; ++u) {
+    const float colour = ColourSimilarity(b.h[u], b.s[u], b.v[u], m, scale);
+    colour_d[u] = b.background[u] != 0.0f ? b.background[u] : colour;
+  }
+}
+
+// The shader's PairEnergy of the first `lanes` lanes against model Gaussian m, given its colour
+// factors: w_j E_ij into energy[u], its derivatives with respect to (x_j, y_j, σj) into gx, gy,
+// gs; 0 where the shader returns 0.
+HANDTRACK_SIMD_CLONES void PairTerms(const Block& b, uint32_t lanes, const PackedModelGaussian& m,
+                                     const float* __restrict colour_d, float* __restrict energy,
+                                     float* __restrict gx, float* __restrict gy, float* __restrict gs) {
+  const float sigma = m.sigma;
+  const float sj2 = sigma * sigma;
+  const float inv_sigma = 1.0f / sigma;
+  for (uint32_t u = 0; u < lanes; ++u) {
+    const float ex = (b.x[u] - m.x_hi) - m.x_lo;
+    const float ey = (b.y[u] - m.y_hi) - m.y_lo;
+    const float d2 = ex * ex + ey * ey;
+    const float si2 = b.s2[u];
+    const float s = si2 + sj2;
+    const float inv_s = 1.0f / s;
+    const float s_error = (si2 - s) + sj2;
+    const float x0 = d2 * inv_s;
+    const float x = x0 + ((d2 - x0 * s) - x0 * s_error) * inv_s;
+    const bool near = !(x > 87.0f);  // as the shader's test (a NaN passes it)
+    const float d = colour_d[u];
+    const float e = ((m.a * d) * (si2 * inv_s)) * ExpNeg(x <= 87.0f ? x : 0.0f);
+    const float sigma_factor = ((2.0f * (si2 + sj2 * x)) * inv_s) * inv_sigma;
+    const bool live = near && d != 0.0f;
+    energy[u] = live ? e : 0.0f;
+    gx[u] = live ? e * ((2.0f * ex) * inv_s) : 0.0f;
+    gy[u] = live ? e * ((2.0f * ey) * inv_s) : 0.0f;
+    gs[u] = live ? e * sigma_factor : 0.0f;
+  }
+}
 
 // Per camera work space, reused across calls.
 struct CameraWork {
-  std::vector<DistinctColour> colours;  // of the camera's model Gaussians
-  ModelArrays model;
-  ColourTable colour_d;  // d(c_i, c_u) per image Gaussian i and distinct model colour u
-  std::vector<float> d, e, inv_s, ex, ey;
-  std::vector<float> background_d;  // -w_b for every model Gaussian
-  std::vector<double> gx, gy, gs;
-  double e_sim = 0, e_self = 0;
+  std::vector<PackedImageGaussian> leaves;  // image Gaussians, then background leaves
+  std::vector<PackedModelGaussian> model;
+  std::vector<DistinctColour> colours;
+  ColourTable table;
+  std::vector<float> rows;                  // per block: [E_sim, E_self, (dx, dy, dσ) per model Gaussian]
+  std::vector<float> result;                // the camera's row (pass 1)
+  std::vector<float> energy, gx, gy, gs;    // [j * kBlockSize + u] of the block in hand
+  Block live;                               // its lanes whose pairs count (BlockRow)
+  // The colour factors per block, model Gaussian and live lane ([(k M + j) kBlockSize + u]), and
+  // the colours they were computed for (model colours, leaf colours with D_i and b, the scale).
+  std::vector<float> colour_d, colour_key, last_colour_key;
+  std::vector<float> acc_x, acc_y, acc_s;   // per model Gaussian (ReduceFlowing)
 };
 
-bool Contributes(const ProjectedModelGaussian& m) {
-  return m.visible && m.sigma > 0 && m.weight != 0;
-}
-
-void FillModel(const std::vector<ProjectedModelGaussian>& model, const std::vector<DistinctColour>& colours,
-               ModelArrays* out) {
-  const size_t n = model.size();
-  const size_t padded = (n + 7) / 8 * 8;
-  out->count = n;
-  out->x.assign(padded, 0.0);
-  out->y.assign(padded, 0.0);
-  for (auto* v : {&out->s2, &out->amplitude, &out->inv_sigma, &out->sigma}) v->assign(padded, 0.0f);
-  out->colour.assign(padded, 0);
-  for (size_t j = 0; j < padded; ++j) {
-    out->s2[j] = out->sigma[j] = out->inv_sigma[j] = 1.0f;  // harmless for the padding
-  }
-  for (size_t j = 0; j < n; ++j) {
-    const ProjectedModelGaussian& m = model[j];
-    const DistinctColour c{m.h, m.s, m.v};
-    size_t u = 0;
-    while (u < colours.size() && !(colours[u] == c)) ++u;
-    out->colour[j] = static_cast<int>(u);
-    if (!Contributes(m)) continue;  // amplitude 0: no energy, no gradient
-    out->x[j] = m.x;
-    out->y[j] = m.y;
-    out->sigma[j] = static_cast<float>(m.sigma);
-    out->inv_sigma[j] = static_cast<float>(1.0 / m.sigma);
-    out->s2[j] = static_cast<float>(m.sigma * m.sigma);
-    out->amplitude[j] = static_cast<float>(m.weight * 2.0 * std::numbers::pi * m.sigma * m.sigma);
-  }
-}
-
-// The pair terms w_j E_ij of one image Gaussian (x, y, σ²) against every model Gaussian, with
-// what the gradient needs; returns Σ_j w_j E_ij. `d` is d(c_i, c_j) per model Gaussian.
-// Built for AVX2 (8 floats a vector, libmvec's AVX2 expf) and for the x86-64 baseline; the loader
-// picks one by the CPU.
-#define HANDTRACK_SIMD_CLONES __attribute__((target_clones("avx2", "default")))
-
-HANDTRACK_SIMD_CLONES float PairTerms(double xi, double yi, float si2, const ModelArrays& m, const float* __restrict d,
-                float* __restrict e, float* __restrict inv_s_out, float* __restrict ex,
-                float* __restrict ey) {
-  const double* __restrict mx = m.x.data();
-  const double* __restrict my = m.y.data();
-  const float* __restrict ms2 = m.s2.data();
-  const float* __restrict amp = m.amplitude.data();
-  const size_t n = m.x.size();
-  float sum = 0.0f;
-  for (size_t j = 0; j < n; ++j) {
-    const float inv_s = 1.0f / (si2 + ms2[j]);
-    const float dx = static_cast<float>(xi - mx[j]), dy = static_cast<float>(yi - my[j]);
-    // exp(-80) ~ 2e-35 is no different from 0 beside the other terms, and keeping the argument
-    // above the float underflow keeps libmvec on its vector path (its scalar fallback for
-    // underflow costs more than the whole pair).
-    const float exponent = std::max(-(dx * dx + dy * dy) * inv_s, -80.0f);
-    const float term = amp[j] * d[j] * si2 * inv_s * std::exp(exponent);
-    e[j] = term;
-    inv_s_out[j] = inv_s;
-    ex[j] = dx;
-    ey[j] = dy;
-    sum += term;
-  }
-  return sum;
-}
-
-// Adds an unclamped image Gaussian's pair derivatives (sog_energy_cpu.cc) to the gradient:
-//   dE_ij/dμj = 2 E_ij (μi - μj) / S,
-//   dE_ij/dσj = E_ij (2/σj - 2σj/S + 2σj D²/S²) = 2 E_ij (σi² + σj² D²/S) / (S σj),
-// the last form a sum of positive terms: no cancellation in single precision.
-HANDTRACK_SIMD_CLONES void AddPairGradients(float si2, const ModelArrays& m, const float* __restrict e,
-                      const float* __restrict inv_s, const float* __restrict ex,
-                      const float* __restrict ey, double* __restrict gx, double* __restrict gy,
-                      double* __restrict gs) {
-  const float* __restrict s2 = m.s2.data();
-  const float* __restrict inv_sigma = m.inv_sigma.data();
-  const size_t n = m.x.size();
-  for (size_t j = 0; j < n; ++j) {
-    const float two_e_inv = 2.0f * e[j] * inv_s[j];
-    const float q = (ex[j] * ex[j] + ey[j] * ey[j]) * inv_s[j];
-    gx[j] += two_e_inv * ex[j];
-    gy[j] += two_e_inv * ey[j];
-    gs[j] += two_e_inv * (si2 + s2[j] * q) * inv_sigma[j];
-  }
-}
-
-// Eq. 3 of one camera; the caller has filled w->colours and w->model.
-void EvaluateCamera(const ImageSoG* image, const SimilarityOptions& options, CameraWork* w) {
-  const ModelArrays& m = w->model;
-  const size_t n = m.x.size();
-  w->e_sim = w->e_self = 0;
-  w->gx.assign(n, 0.0);
-  w->gy.assign(n, 0.0);
-  w->gs.assign(n, 0.0);
-  if (image == nullptr) return;
-  for (auto* v : {&w->d, &w->e, &w->inv_s, &w->ex, &w->ey}) v->assign(n, 0.0f);
-  w->colour_d.Update(*image, w->colours, options);
-  for (size_t i = 0; i < image->gaussians.size(); ++i) {
-    const ImageGaussian& g = image->gaussians[i];
-    const double e_ii = std::numbers::pi * double(g.sigma) * g.sigma;
-    w->e_self += e_ii;
-    const float* colour_d = w->colour_d.Row(i);
-    const float best_d = w->colour_d.RowMax(i);  // d >= 0, so 0 when no colour matches
-    if (best_d == 0.0f || m.count == 0) continue;  // nothing matches this leaf: it adds nothing
-    const double clamp = options.colour_clamp ? double(best_d) * e_ii : e_ii;
-    for (size_t j = 0; j < n; ++j) w->d[j] = colour_d[m.colour[j]];
-    const float sum = PairTerms(g.x, g.y, g.sigma * g.sigma, m, w->d.data(), w->e.data(),
-                                w->inv_s.data(), w->ex.data(), w->ey.data());
-    if (!(double(sum) < clamp)) {  // clamped: D_i E_ii, and no gradient from this leaf
-      w->e_sim += clamp;
-      continue;
+// Per model Gaussian j, the gradient terms of the flowing lanes summed in lane order, as the
+// shader sums them, into out[3j .. 3j+2]. The model Gaussians' sums are independent, so the loop
+// over them runs inside (vectorised), on accumulators of the work space.
+HANDTRACK_SIMD_CLONES void ReduceFlowing(CameraWork& w, uint32_t lanes, const bool* flows, size_t models,
+                                         float* out) {
+  float* __restrict ax = w.acc_x.data();
+  float* __restrict ay = w.acc_y.data();
+  float* __restrict as = w.acc_s.data();
+  std::fill_n(ax, models, 0.0f);
+  std::fill_n(ay, models, 0.0f);
+  std::fill_n(as, models, 0.0f);
+  const float* __restrict gx = w.gx.data();
+  const float* __restrict gy = w.gy.data();
+  const float* __restrict gs = w.gs.data();
+  for (uint32_t u = 0; u < lanes; ++u) {
+    if (!flows[u]) continue;
+    for (size_t j = 0; j < models; ++j) {
+      ax[j] += gx[j * kBlockSize + u];
+      ay[j] += gy[j * kBlockSize + u];
+      as[j] += gs[j * kBlockSize + u];
     }
-    w->e_sim += sum;
-    AddPairGradients(g.sigma * g.sigma, m, w->e.data(), w->inv_s.data(), w->ex.data(), w->ey.data(), w->gx.data(),
-                     w->gy.data(), w->gs.data());
   }
-  if (options.background_weight == 0 || m.count == 0) return;
-  w->background_d.assign(n, static_cast<float>(-options.background_weight));
-  for (const ImageGaussian& g : image->background) {
-    const float si2 = g.sigma * g.sigma;
-    w->e_sim += PairTerms(g.x, g.y, si2, m, w->background_d.data(), w->e.data(), w->inv_s.data(), w->ex.data(),
-                          w->ey.data());
-    AddPairGradients(si2, m, w->e.data(), w->inv_s.data(), w->ex.data(), w->ey.data(), w->gx.data(), w->gy.data(),
-                     w->gs.data());
+  for (size_t j = 0; j < models; ++j) {
+    out[3 * j] = ax[j];
+    out[3 * j + 1] = ay[j];
+    out[3 * j + 2] = as[j];
+  }
+}
+
+// Pass 0 of the shader for one block: its row of partial sums. With `skip_unmatched` (every
+// model Gaussian's amplitude is >= 0, so every pair term of a leaf is), a leaf whose D_i is 0 (no
+// model colour matches it) is clamped at D_i E_ii = 0 whatever its pairs give: it adds E_ii to
+// E_self, +0 to E_sim and no gradient, so its pairs are not evaluated. The other lanes keep their
+// order, and the sums are the shader's bit for bit (adding +0 changes no sum).
+void BlockRow(const Block& b, const CameraWork& w, ColourScale scale, bool skip_unmatched, bool new_colours,
+              float* colour_d, CameraWork* scratch, float* row) {
+  float e_self = 0.0f;
+  for (uint32_t u = 0; u < kBlockSize; ++u) {
+    const float e_ii = b.background[u] != 0.0f ? 0.0f : kPi * b.s2[u];
+    e_self += u < b.count ? e_ii : 0.0f;
+  }
+  Block& live = scratch->live;
+  live.count = 0;
+  for (uint32_t u = 0; u < b.count; ++u) {
+    if (skip_unmatched && b.background[u] == 0.0f && b.clamp_factor[u] == 0.0f) continue;
+    const uint32_t k = live.count++;
+    live.x[k] = b.x[u];
+    live.y[k] = b.y[u];
+    live.s2[k] = b.s2[u];
+    live.h[k] = b.h[u];
+    live.s[k] = b.s[u];
+    live.v[k] = b.v[u];
+    live.clamp_factor[k] = b.clamp_factor[u];
+    live.background[k] = b.background[u];
+  }
+  const uint32_t n = live.count;
+  const size_t models = w.model.size();
+  std::array<float, kBlockSize> sum{};
+  for (size_t j = 0; j < models; ++j) {
+    float* e = &scratch->energy[j * kBlockSize];
+    if (w.model[j].a == 0.0f) {  // the shader returns 0 for every lane: no energy, no gradient
+      std::fill_n(e, n, 0.0f);
+      std::fill_n(&scratch->gx[j * kBlockSize], n, 0.0f);
+      std::fill_n(&scratch->gy[j * kBlockSize], n, 0.0f);
+      std::fill_n(&scratch->gs[j * kBlockSize], n, 0.0f);
+    } else {
+      float* d = colour_d + j * kBlockSize;
+      if (new_colours) ColourTerms(live, n, w.model[j], scale, d);
+      PairTerms(live, n, w.model[j], d, e, &scratch->gx[j * kBlockSize], &scratch->gy[j * kBlockSize],
+                &scratch->gs[j * kBlockSize]);
+    }
+    for (uint32_t u = 0; u < n; ++u) sum[u] += e[u];
+  }
+  std::array<bool, kBlockSize> flows{};
+  float e_sim = 0.0f;
+  for (uint32_t u = 0; u < n; ++u) {
+    const bool background = live.background[u] != 0.0f;
+    const float clamp = live.clamp_factor[u] * (background ? 0.0f : kPi * live.s2[u]);
+    // Equality counts as clamped: min() takes D_i E_ii and no gradient flows.
+    flows[u] = background || sum[u] < clamp;
+    e_sim += flows[u] ? sum[u] : clamp;
+  }
+  row[0] = e_sim;
+  row[1] = e_self;
+  ReduceFlowing(*scratch, n, flows.data(), models, row + 2);
+}
+
+void EvaluateCamera(const CameraSoG& camera, const SimilarityOptions& options, CameraWork* w) {
+  w->model.clear();
+  for (const ProjectedModelGaussian& m : camera.model) w->model.push_back(sog_internal::Pack(m));
+  w->leaves.clear();
+  if (camera.image != nullptr) {
+    if (options.colour_clamp) {
+      w->colours.clear();
+      AddDistinctColours(camera.model, &w->colours);
+      w->table.Update(*camera.image, w->colours, options);
+    }
+    const std::vector<ImageGaussian>& leaves = camera.image->gaussians;
+    for (size_t i = 0; i < leaves.size(); ++i) {
+      w->leaves.push_back(sog_internal::PackLeaf(leaves[i], options.colour_clamp ? w->table.RowMax(i) : 1.0f));
+    }
+    if (options.background_weight != 0) {
+      for (const ImageGaussian& g : camera.image->background) {
+        w->leaves.push_back(sog_internal::PackBackgroundLeaf(g, options.background_weight));
+      }
+    }
+  }
+  const size_t stride = 2 + 3 * w->model.size();
+  const size_t blocks = (w->leaves.size() + kBlockSize - 1) / kBlockSize;
+  w->rows.assign(blocks * stride, 0.0f);
+  for (auto* v : {&w->energy, &w->gx, &w->gy, &w->gs}) v->resize(w->model.size() * kBlockSize);
+  for (auto* v : {&w->acc_x, &w->acc_y, &w->acc_s}) v->resize(w->model.size());
+  const float inv_radius = static_cast<float>(1.0 / options.colour_radius);
+  const ColourScale scale{static_cast<float>(options.hue_weight) * inv_radius, inv_radius};
+  w->colour_key.assign({scale.hue, scale.sv});
+  for (const PackedModelGaussian& m : w->model) {
+    w->colour_key.insert(w->colour_key.end(), {m.a == 0.0f ? 0.0f : 1.0f, m.h_hi, m.h_lo, m.s_hi, m.s_lo, m.v_hi, m.v_lo});
+  }
+  for (const PackedImageGaussian& g : w->leaves) {
+    w->colour_key.insert(w->colour_key.end(), {g.h, g.s, g.v, g.clamp_factor, g.background});
+  }
+  const bool new_colours = w->colour_key != w->last_colour_key;
+  if (new_colours) {
+    std::swap(w->colour_key, w->last_colour_key);
+    w->colour_d.resize(blocks * w->model.size() * kBlockSize);
+  }
+  const bool skip_unmatched =
+      std::all_of(w->model.begin(), w->model.end(), [](const PackedModelGaussian& m) { return m.a >= 0.0f; });
+  Block b;
+  for (size_t k = 0; k < blocks; ++k) {
+    const size_t first = k * kBlockSize;
+    b.count = static_cast<uint32_t>(std::min<size_t>(kBlockSize, w->leaves.size() - first));
+    for (uint32_t u = 0; u < kBlockSize; ++u) {
+      const PackedImageGaussian g = u < b.count ? w->leaves[first + u] : PackedImageGaussian{};
+      b.x[u] = g.x;
+      b.y[u] = g.y;
+      b.s2[u] = g.sigma2;
+      b.h[u] = g.h;
+      b.s[u] = g.s;
+      b.v[u] = g.v;
+      b.clamp_factor[u] = g.clamp_factor;
+      b.background[u] = g.background;
+    }
+    BlockRow(b, *w, scale, skip_unmatched, new_colours, &w->colour_d[k * w->model.size() * kBlockSize], w,
+             &w->rows[k * stride]);
+  }
+  // Pass 1: the camera's blocks in block order, Kahan-compensated.
+  w->result.assign(stride, 0.0f);
+  for (size_t slot = 0; slot < stride; ++slot) {
+    float sum = 0.0f, compensation = 0.0f;
+    for (size_t k = 0; k < blocks; ++k) {
+      const float y = w->rows[k * stride + slot] - compensation;
+      const float next = sum + y;
+      compensation = (next - sum) - y;
+      sum = next;
+    }
+    w->result[slot] = sum;
   }
 }
 
@@ -192,13 +316,7 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
       pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
     }
     auto run = [&](size_t begin, size_t end) {
-      for (size_t c = begin; c < end; ++c) {
-        CameraWork& w = work_[c];
-        w.colours.clear();
-        AddDistinctColours(cameras[c].model, &w.colours);
-        FillModel(cameras[c].model, w.colours, &w.model);
-        EvaluateCamera(cameras[c].image, options_, &w);
-      }
+      for (size_t c = begin; c < end; ++c) EvaluateCamera(cameras[c], options_, &work_[c]);
     };
     const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
     std::future<void> second;
@@ -206,16 +324,17 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
     run(0, split > 0 ? split : cameras.size());
     if (second.valid()) second.get();
 
+    // As the Vulkan host reads the shader's camera rows.
     out->e_sim = out->e_self = 0;
     out->gradient.resize(cameras.size());
     for (size_t c = 0; c < cameras.size(); ++c) {
-      const CameraWork& w = work_[c];
-      out->e_sim += w.e_sim;
-      out->e_self += w.e_self;
-      std::vector<Gradient2D>& g = out->gradient[c];
-      g.assign(cameras[c].model.size(), Gradient2D{});
-      if (w.gx.empty()) continue;
-      for (size_t j = 0; j < g.size(); ++j) g[j] = {w.gx[j], w.gy[j], w.gs[j]};
+      const std::vector<float>& row = work_[c].result;
+      out->e_sim += row[0];
+      out->e_self += row[1];
+      out->gradient[c].assign(cameras[c].model.size(), Gradient2D{});
+      for (size_t j = 0; j < cameras[c].model.size(); ++j) {
+        out->gradient[c][j] = Gradient2D{row[2 + 3 * j], row[3 + 3 * j], row[4 + 3 * j]};
+      }
     }
   }
 

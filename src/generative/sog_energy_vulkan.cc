@@ -18,16 +18,14 @@
 #include "gpu/context.h"
 #include "gpu/kernel.h"
 #include "handtrack/error.h"
+#include "generative/sog_similarity_packing.h"
 #include "handtrack/shaders/sog_similarity_spv.h"
 
 namespace handtrack {
 namespace {
 
-// Image Gaussians per block. 48 rather than 64 so that lavapipe's 32 KiB of shared memory holds
-// the tracker's 45 model Gaussians (30 of the hand, 10 of the forearm, 5 on the fingertips) in one
-// chunk: with 64 it held 41, and the second chunk evaluated every pair twice (sog on lavapipe
-// 9.6-11.5 fps on seed 1's fingercount, fingerwave, flexex1 and random, with 48 12.8-16.6 fps).
-constexpr uint32_t kWorkgroupSize = 48;
+using sog_internal::kBlockSize;
+constexpr uint32_t kWorkgroupSize = kBlockSize;
 
 // The shader keeps 3 gradient terms per model Gaussian of a chunk, plus 2 energies, per
 // invocation, and one flag per invocation, in shared memory: as many model Gaussians per chunk as
@@ -72,16 +70,6 @@ Word Floats(double a, double b, double c, double d) {
 size_t ImageCount(const CameraSoG& camera, const SimilarityOptions& options) {
   if (camera.image == nullptr) return 0;
   return camera.image->gaussians.size() + (options.background_weight != 0 ? camera.image->background.size() : 0);
-}
-
-bool Contributes(const ProjectedModelGaussian& m) {
-  return m.visible && m.sigma > 0 && m.weight != 0;
-}
-
-// A double as a float plus the float nearest to what that float misses.
-std::pair<float, float> HiLo(double x) {
-  const float hi = static_cast<float>(x);
-  return {hi, static_cast<float>(x - hi)};
 }
 
 // A 1D count of workgroups as a 2D grid within the device's limits.
@@ -190,21 +178,11 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     }
     for (const CameraSoG& c : cameras) {  // model Gaussians, padded to model_count with w = 0
       for (size_t j = 0; j < model_count; ++j) {
-        if (j < c.model.size() && Contributes(c.model[j])) {
-          const ProjectedModelGaussian& m = c.model[j];
-          const auto [x_hi, x_lo] = HiLo(m.x);
-          const auto [y_hi, y_lo] = HiLo(m.y);
-          words_.push_back(Floats(x_hi, y_hi, x_lo, y_lo));
-          const auto [h_hi, h_lo] = HiLo(m.h);
-          const auto [s_hi, s_lo] = HiLo(m.s);
-          const auto [v_hi, v_lo] = HiLo(m.v);
-          words_.push_back(Floats(m.sigma, m.weight * 2.0 * std::numbers::pi * m.sigma * m.sigma, h_hi, s_hi));
-          words_.push_back(Floats(v_hi, h_lo, s_lo, v_lo));
-        } else {
-          words_.push_back(Floats(0, 0, 0, 0));
-          words_.push_back(Floats(1, 0, 0, 0));
-          words_.push_back(Floats(0, 0, 0, 0));
-        }
+        const sog_internal::PackedModelGaussian p =
+            j < c.model.size() ? sog_internal::Pack(c.model[j]) : sog_internal::PackedModelGaussian{};
+        words_.push_back(Floats(p.x_hi, p.y_hi, p.x_lo, p.y_lo));
+        words_.push_back(Floats(p.sigma, p.a, p.h_hi, p.s_hi));
+        words_.push_back(Floats(p.v_hi, p.h_lo, p.s_lo, p.v_lo));
       }
     }
     colour_tables_.resize(cameras.size());
@@ -221,15 +199,18 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
         const ImageGaussian& g = leaves[i];
         // D_i: the best colour similarity the camera's model offers the leaf (1: the paper's clamp).
         const float factor = options_.colour_clamp ? table.RowMax(i) : 1.0f;
-        words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, g.h));
-        words_.push_back(Floats(g.s, g.v, factor, 0));
+        PushLeaf(sog_internal::PackLeaf(g, factor));
       }
       if (options_.background_weight == 0) continue;
       for (const ImageGaussian& g : cameras[c].image->background) {
-        words_.push_back(Floats(g.x, g.y, double(g.sigma) * g.sigma, 0));
-        words_.push_back(Floats(0, 0, 0, -options_.background_weight));
+        PushLeaf(sog_internal::PackBackgroundLeaf(g, options_.background_weight));
       }
     }
+  }
+
+  void PushLeaf(const sog_internal::PackedImageGaussian& g) {
+    words_.push_back(Floats(g.x, g.y, g.sigma2, g.h));
+    words_.push_back(Floats(g.s, g.v, g.clamp_factor, g.background));
   }
 
   // Grows a buffer to hold `bytes` (at least 16: Vulkan has no empty buffers);

@@ -46,9 +46,9 @@ SogTracker::SogTracker(const HandModel& model, const Rig& rig, const TrackerConf
     similarity_ = MakeVulkanSimilarityEvaluator(*context, config_.similarity);
   } else {
     quadtree_ = MakeCpuQuadtreeBuilder(config_.quadtree);
-    similarity_ = config_.similarity.double_precision
-                      ? MakeCpuSimilarityEvaluator(config_.similarity)
-                      : MakeSimdSimilarityEvaluator(config_.similarity);
+    similarity_ = config_.similarity.double_precision    ? MakeCpuSimilarityEvaluator(config_.similarity)
+                  : config_.similarity.shader_arithmetic ? MakeSimdSimilarityEvaluator(config_.similarity)
+                                                         : MakePerLeafSimilarityEvaluator(config_.similarity);
   }
   background_hsv_.resize(cameras_.size());
   image_sogs_.resize(cameras_.size());

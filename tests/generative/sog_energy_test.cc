@@ -519,12 +519,68 @@ TEST_F(VulkanSimilarityTest, MatchesCpuThroughStagingBuffers) {
   CompareOverRandomScenes(*ctx, NarrowColours());
 }
 
-// The tracker's vectorised CPU path against the double reference, like the shader.
+// The tracker's vectorised CPU path against the double reference, like the shader; and the
+// per-leaf float path that the hand-model fit uses.
 TEST(SimdSimilarity, MatchesTheReferenceOnRandomScenes) {
   for (const SimilarityOptions& options : {NarrowColours(), SimilarityOptions{}, PaperClamp()}) {
     auto simd = MakeSimdSimilarityEvaluator(options);
     EXPECT_EQ(simd->backend(), Backend::kCpu);
     CompareOverRandomScenes(simd.get(), options);
+  }
+}
+
+TEST(PerLeafSimilarity, MatchesTheReferenceOnRandomScenes) {
+  for (const SimilarityOptions& options : {NarrowColours(), SimilarityOptions{}, PaperClamp()}) {
+    auto per_leaf = MakePerLeafSimilarityEvaluator(options);
+    EXPECT_EQ(per_leaf->backend(), Backend::kCpu);
+    CompareOverRandomScenes(per_leaf.get(), options);
+  }
+}
+
+// The tracker's CPU path performs the shader's float operations in the shader's order
+// (sog_energy_simd.cc). Where the device's shader arithmetic is IEEE, as lavapipe's is, both give
+// the same bits, so that the cpu and vulkan backends track alike (float rounding differences
+// otherwise grow into different trajectories); on other devices only the bound above holds. The
+// scenes of CompareOverRandomScenes (one block, many, 100 model Gaussians: more than one shader
+// chunk) plus the tracker's size: five cameras of 300 leaves, 165 background leaves, 45 model
+// Gaussians.
+TEST_F(VulkanSimilarityTest, CpuPathEqualsTheShaderBitForBitOnLavapipe) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  if (ctx->info().type != "cpu") GTEST_SKIP() << "bit-exact agreement is only expected on lavapipe";
+  for (const SimilarityOptions& options : {NarrowColours(), SimilarityOptions{}, PaperClamp()}) {
+    auto gpu_eval = MakeVulkanSimilarityEvaluator(*ctx, options);
+    auto cpu = MakeSimdSimilarityEvaluator(options);
+    std::mt19937 rng(42);
+    int scenes = 0, values = 0, different = 0;
+    auto compare = [&](const Scene& scene) {
+      SimilarityResult a, b;
+      gpu_eval->Evaluate(scene.cameras, &a);
+      cpu->Evaluate(scene.cameras, &b);
+      ASSERT_EQ(a.gradient.size(), b.gradient.size());
+      values += 2;
+      different += (a.e_sim != b.e_sim) + (a.e_self != b.e_self);
+      for (size_t c = 0; c < a.gradient.size(); ++c) {
+        ASSERT_EQ(a.gradient[c].size(), b.gradient[c].size());
+        for (size_t j = 0; j < a.gradient[c].size(); ++j) {
+          const Gradient2D& p = a.gradient[c][j];
+          const Gradient2D& q = b.gradient[c][j];
+          values += 3;
+          different += (p.dx != q.dx) + (p.dy != q.dy) + (p.dsigma != q.dsigma);
+        }
+      }
+    };
+    for (int round = 0; round < 3; ++round) {
+      for (const int images : {0, 1, 63, 64, 65, 1000, 5000}) {
+        for (const int models : {0, 1, 30, 100}) {
+          compare(RandomScene(rng, 1 + scenes % 8, images, models, round == 0 ? 0 : images / 3));
+          ++scenes;
+        }
+      }
+    }
+    for (int k = 0; k < 10; ++k, ++scenes) compare(RandomScene(rng, 5, 300, 45, 165));
+    std::printf("colour radius %.2f: %d of %d values differ over %d scenes\n", options.colour_radius,
+                different, values, scenes);
+    EXPECT_EQ(different, 0);
   }
 }
 

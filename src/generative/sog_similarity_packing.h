@@ -1,0 +1,69 @@
+#pragma once
+
+// The single-precision inputs of the SoG similarity as shaders/sog_similarity.comp reads them,
+// shared by its Vulkan host (sog_energy_vulkan.cc) and the CPU path that computes the same sums
+// in the same order (sog_energy_simd.cc): both start from the same floats. Not a public header.
+#include <cmath>
+#include <cstdint>
+#include <numbers>
+#include <utility>
+
+#include "generative/image_sog.h"
+#include "generative/sog_energy.h"
+
+namespace handtrack::sog_internal {
+
+// Image Gaussians per block: the shader's workgroup size, and the unit of its first reduction.
+// 48 rather than 64 so that lavapipe's 32 KiB of shared memory holds the tracker's 45 model
+// Gaussians (30 of the hand, 10 of the forearm, 5 on the fingertips) in one chunk: with 64 it held
+// 41, and the second chunk evaluated every pair twice (sog on lavapipe 9.6-11.5 fps on seed 1's
+// fingercount, fingerwave, flexex1 and random, with 48 12.8-16.6 fps).
+inline constexpr uint32_t kBlockSize = 48;
+
+// A double as a float plus the float nearest to what that float misses.
+inline std::pair<float, float> HiLo(double x) {
+  const float hi = static_cast<float>(x);
+  return {hi, static_cast<float>(x - hi)};
+}
+
+inline bool Contributes(const ProjectedModelGaussian& m) { return m.visible && m.sigma > 0 && m.weight != 0; }
+
+// A model Gaussian in one camera: the mean and colour as hi + lo pairs (so that μi - μj and
+// c_i - c_j are accurate to the last bit of the difference), σ, and a = w 2π σ² formed in double
+// (E_ij = a d σi²/S exp(-D²/S)); a = 0 for one that contributes nothing.
+struct PackedModelGaussian {
+  float x_hi = 0, y_hi = 0, x_lo = 0, y_lo = 0;
+  float sigma = 1, a = 0;
+  float h_hi = 0, s_hi = 0, v_hi = 0, h_lo = 0, s_lo = 0, v_lo = 0;
+};
+
+inline PackedModelGaussian Pack(const ProjectedModelGaussian& m) {
+  PackedModelGaussian p;
+  if (!Contributes(m)) return p;
+  std::tie(p.x_hi, p.x_lo) = HiLo(m.x);
+  std::tie(p.y_hi, p.y_lo) = HiLo(m.y);
+  std::tie(p.h_hi, p.h_lo) = HiLo(m.h);
+  std::tie(p.s_hi, p.s_lo) = HiLo(m.s);
+  std::tie(p.v_hi, p.v_lo) = HiLo(m.v);
+  p.sigma = static_cast<float>(m.sigma);
+  p.a = static_cast<float>(m.weight * 2.0 * std::numbers::pi * m.sigma * m.sigma);
+  return p;
+}
+
+// An image Gaussian or background leaf: mean, σ², colour, D_i (the colour clamp's factor) and b
+// (0, or -w_b for a background leaf, whose colour is then unused).
+struct PackedImageGaussian {
+  float x = 0, y = 0, sigma2 = 0, h = 0, s = 0, v = 0, clamp_factor = 0, background = 0;
+};
+
+inline PackedImageGaussian PackLeaf(const ImageGaussian& g, float clamp_factor) {
+  return {static_cast<float>(g.x), static_cast<float>(g.y), static_cast<float>(double(g.sigma) * g.sigma),
+          static_cast<float>(g.h), static_cast<float>(g.s), static_cast<float>(g.v), clamp_factor, 0.0f};
+}
+
+inline PackedImageGaussian PackBackgroundLeaf(const ImageGaussian& g, double background_weight) {
+  return {static_cast<float>(g.x), static_cast<float>(g.y), static_cast<float>(double(g.sigma) * g.sigma),
+          0, 0, 0, 0, static_cast<float>(-background_weight)};
+}
+
+}  // namespace handtrack::sog_internal
