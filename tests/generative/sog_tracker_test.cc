@@ -10,6 +10,7 @@
 
 #include "generative/model_projection.h"
 #include "generative/tracker_config.h"
+#include "gpu/vulkan_test_env.h"
 #include "handtrack/error.h"
 #include "model/joint_limits.h"
 #include "model/kinematics.h"
@@ -458,6 +459,52 @@ TEST_F(SogTrackerTest, SequenceSearchesFingersInTurn) {
       EXPECT_GE(r.iterations, plain.iterations + 9);
     }
   }
+}
+
+class SogTrackerVulkanTest : public testing::VulkanTest {
+ protected:
+  HandModel model_ = DefaultHandModel();
+  Rig rig_ = DefaultRig();
+  TrackerConfig config_ = DefaultTrackerConfig();
+};
+
+// The CPU path of the similarity performs the shader's float operations in the shader's order
+// (sog_energy_simd.cc), so on lavapipe, whose shader arithmetic is IEEE, the two backends'
+// trackers take the same steps, restarts and finger searches: a sequence of a hand closing into
+// a fist (where float rounding used to pick between two outcomes) is tracked to the same bits.
+// On a GPU the backends agree only to the similarity tests' bounds.
+TEST_F(SogTrackerVulkanTest, BothBackendsTrackTheSamePosesOnLavapipe) {
+  HANDTRACK_VULKAN_CONTEXT(ctx, false);
+  if (ctx->info().type != "cpu") GTEST_SKIP() << "bit-exact agreement is only expected on lavapipe";
+  const Pose open = ViewedPose(model_);
+  std::vector<Scene> frames;
+  for (int t = 0; t < 8; ++t) {
+    Pose p = open;
+    p[kTx] += 2.0 * t;
+    for (int k = kNumGlobalParams; k < kNumParams; ++k) {
+      const ParamLimit& l = model_.limits[k];
+      if (l.upper > 0.5) p[k] = std::clamp(0.12 * t, l.lower, l.upper);  // flexion toward a fist
+    }
+    frames.push_back(Render(model_, rig_, p));
+  }
+  SogTracker cpu(model_, rig_, config_, Backend::kCpu, nullptr);
+  SogTracker gpu(model_, rig_, config_, Backend::kVulkan, ctx);
+  cpu.SetBackgrounds(frames[0].backgrounds);
+  gpu.SetBackgrounds(frames[0].backgrounds);
+  SogSequenceTracker a(&cpu), b(&gpu);
+  a.Reset(open);
+  b.Reset(open);
+  int iterations = 0;
+  for (size_t t = 0; t < frames.size(); ++t) {
+    const SequenceFrameResult ra = a.Track(frames[t].frame);
+    const SequenceFrameResult rb = b.Track(frames[t].frame);
+    iterations += ra.iterations;
+    ASSERT_TRUE(ra.tracked && rb.tracked);
+    EXPECT_EQ(ra.energy, rb.energy) << "frame " << t;
+    EXPECT_EQ(ra.iterations, rb.iterations) << "frame " << t;
+    for (int k = 0; k < kNumParams; ++k) EXPECT_EQ(ra.pose[k], rb.pose[k]) << "frame " << t << ", parameter " << k;
+  }
+  EXPECT_GT(iterations, 8 * 10);  // the optimiser really ran
 }
 
 TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
