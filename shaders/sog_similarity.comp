@@ -13,12 +13,15 @@
 //
 // One shader, two dispatches (push.pass), both with fixed summation orders so that every run
 // gives the same bits (no atomics):
-//   pass 0: one workgroup per block of <= WG image Gaussians of one camera, one invocation per
-//           image Gaussian. Each invocation sums Σ_j w_j E_ij over the camera's model Gaussians
-//           and writes its per-model-Gaussian gradient terms into shared memory; one invocation
-//           per output value sums them over the unclamped invocations, in invocation order.
+//   pass 0: one workgroup per block of <= WG image Gaussians of one camera. First one invocation
+//           per image Gaussian sums Σ_j w_j E_ij over the camera's model Gaussians, which decides
+//           whether it is clamped; then one invocation per model Gaussian sums its gradient terms
+//           over the unclamped image Gaussians, in their order, evaluating those pairs again.
 //           Output: one row of partial sums per block: [min-term, E_ii, (dx, dy, dσ) per model
-//           Gaussian].
+//           Gaussian]. (Before, every pair's gradient terms went to shared memory and were summed
+//           there. On lavapipe that cost more than the pairs' arithmetic: of a tracked frame's
+//           2.76 ms evaluation, leaving out the sums saved 0.93 ms, leaving out the arithmetic
+//           0.58 ms. Evaluating the unclamped pairs twice instead: 2.24 ms.)
 //   pass 1: one invocation per (camera, row slot) adds that camera's block rows in block order
 //           with Kahan compensation. Output: one such row per camera.
 
@@ -55,13 +58,9 @@ layout(push_constant) uniform Push {
 
 const float kPi = 3.14159265358979;
 const uint WG = gl_WorkGroupSize.x;
-// Model Gaussians whose gradient terms are reduced per round (3 values each per invocation): the
-// host picks the most that fit the device's shared memory.
-layout(constant_id = 1) const uint kModelsPerChunk = 20u;
-const uint kEnergySlot = 3u * kModelsPerChunk;  // then min(Σ_j w_j E_ij, E_ii) and E_ii
 
-shared float terms[(3u * kModelsPerChunk + 2u) * WG];
-shared uint flows[WG];  // 1 where the invocation's image Gaussian is not clamped
+shared uint flows[WG];         // 1 where the invocation's image Gaussian is not clamped
+shared float energies[2u * WG];  // per image Gaussian: min(Σ_j w_j E_ij, D_i E_ii), then E_ii
 
 uint RowStride() { return 2u + 3u * push.model_count; }
 
@@ -153,70 +152,47 @@ float PairEnergy(ImageG g, uint camera, uint j, out vec3 grad) {
   return energy;
 }
 
-// Sums terms[slot * WG + u] over the invocations u that pass gradient (flows[u] != 0), in
-// invocation order.
-float SumOverWorkgroup(uint slot) {
-  precise float sum = 0.0;
-  for (uint u = 0u; u < WG; ++u) {
-    if (flows[u] != 0u) sum += terms[slot * WG + u];
-  }
-  return sum;
+ImageG LoadImageGaussian(uint k) {
+  const uint at = push.image_offset + 2u * k;
+  const vec4 p = uintBitsToFloat(words[at]), q = uintBitsToFloat(words[at + 1u]);
+  return ImageG(p.xy, p.z, vec3(p.w, q.x, q.y), q.z, q.w);
 }
 
 void BlockPartials(uint block) {
   const uvec4 b = words[block];
   const uint camera = b.x, t = gl_LocalInvocationID.x, row = block * RowStride();
   const bool in_block = t < b.z;
-  ImageG g = ImageG(vec2(0.0), 0.0, vec3(0.0), 0.0, 0.0);
-  if (in_block) {
-    const uint at = push.image_offset + 2u * (b.y + t);
-    const vec4 p = uintBitsToFloat(words[at]), q = uintBitsToFloat(words[at + 1u]);
-    g = ImageG(p.xy, p.z, vec3(p.w, q.x, q.y), q.z, q.w);
-  }
-  // With all model Gaussians in one chunk (the hand model's 30 are) every pair is evaluated once:
-  // its energy and gradient terms together, the clamp applied when the chunk is reduced.
-  // Otherwise Σ_j w_j E_ij comes first and each chunk evaluates its pairs again.
-  const bool one_chunk = push.model_count <= kModelsPerChunk;
   precise float sum = 0.0;
   vec3 grad;
-  if (in_block && !one_chunk) {
+  ImageG g = ImageG(vec2(0.0), 0.0, vec3(0.0), 0.0, 0.0);
+  if (in_block) {
+    g = LoadImageGaussian(b.y + t);
     for (uint j = 0u; j < push.model_count; ++j) sum += PairEnergy(g, camera, j, grad);
   }
   const bool background = g.background != 0.0;
   precise float e_ii = background ? 0.0 : kPi * g.sigma2;
   precise float clamp = g.clamp_factor * e_ii;
-  for (uint j0 = 0u; j0 == 0u || j0 < push.model_count; j0 += kModelsPerChunk) {
-    // The chunk's model Gaussians only (a shorter last chunk, or fewer than fit): the slots of
-    // the others are never read.
-    const uint chunk = min(kModelsPerChunk, push.model_count - min(j0, push.model_count));
-    for (uint k = 0u; k < chunk; ++k) {
-      grad = vec3(0.0);
-      if (in_block) {
-        const float e = PairEnergy(g, camera, j0 + k, grad);
-        if (one_chunk) sum += e;
-      }
-      terms[(3u * k) * WG + t] = grad.x;
-      terms[(3u * k + 1u) * WG + t] = grad.y;
-      terms[(3u * k + 2u) * WG + t] = grad.z;
+  // Equality counts as clamped: min() takes D_i E_ii and no gradient flows (as the CPU reference).
+  const bool passes = in_block && (background || sum < clamp);
+  flows[t] = passes ? 1u : 0u;
+  energies[t] = in_block ? (passes ? sum : clamp) : 0.0;
+  energies[WG + t] = in_block ? e_ii : 0.0;
+  barrier();
+  for (uint j = t; j < push.model_count; j += WG) {
+    precise vec3 total = vec3(0.0);
+    for (uint u = 0u; u < b.z; ++u) {
+      if (flows[u] == 0u) continue;
+      PairEnergy(LoadImageGaussian(b.y + u), camera, j, grad);
+      total += grad;
     }
-    if (j0 == 0u) {
-      // Equality counts as clamped: min() takes D_i E_ii and no gradient flows (as the CPU
-      // reference).
-      const bool passes = in_block && (background || sum < clamp);
-      flows[t] = passes ? 1u : 0u;
-      terms[kEnergySlot * WG + t] = in_block ? (passes ? sum : clamp) : 0.0;
-      terms[(kEnergySlot + 1u) * WG + t] = in_block ? e_ii : 0.0;
-    }
-    barrier();
-    for (uint slot = t; slot < 3u * kModelsPerChunk; slot += WG) {
-      if (j0 + slot / 3u < push.model_count) partials[row + 2u + 3u * j0 + slot] = SumOverWorkgroup(slot);
-    }
-    if (j0 == 0u && t < 2u) {  // E_sim and E_self of the block: summed over all invocations
-      precise float e = 0.0;
-      for (uint u = 0u; u < WG; ++u) e += terms[(kEnergySlot + t) * WG + u];
-      partials[row + t] = e;
-    }
-    barrier();
+    partials[row + 2u + 3u * j] = total.x;
+    partials[row + 3u + 3u * j] = total.y;
+    partials[row + 4u + 3u * j] = total.z;
+  }
+  if (t < 2u) {  // E_sim and E_self of the block: summed over all invocations
+    precise float e = 0.0;
+    for (uint u = 0u; u < WG; ++u) e += energies[t * WG + u];
+    partials[row + t] = e;
   }
 }
 

@@ -27,16 +27,6 @@ namespace {
 using sog_internal::kBlockSize;
 constexpr uint32_t kWorkgroupSize = kBlockSize;
 
-// The shader keeps 3 gradient terms per model Gaussian of a chunk, plus 2 energies, per
-// invocation, and one flag per invocation, in shared memory: as many model Gaussians per chunk as
-// the device's shared memory holds (lavapipe's 32 KiB: 55; the 16 KiB every device has: 27; a
-// typical GPU's 48 KiB: 84). All of them in one chunk means every pair is evaluated once.
-uint32_t ModelsPerChunk(const gpu::Context& context) {
-  const uint32_t bytes = context.properties().limits.maxComputeSharedMemorySize;
-  const uint32_t rows = (bytes - kWorkgroupSize * 4) / (kWorkgroupSize * 4);
-  return std::max<uint32_t>(1, (rows - 2) / 3);
-}
-
 // Must match the push-constant block of sog_similarity.comp.
 struct Push {
   uint32_t pass = 0;
@@ -91,7 +81,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
                                          handtrack::shaders::sog_similarity_spv,
                                          3,
                                          sizeof(Push),
-                                         {kWorkgroupSize, ModelsPerChunk(context)}}),
+                                         {kWorkgroupSize}}),
         sequence_(context, 2) {
     if (!(options.colour_radius > 0)) throw Error("SoG similarity: colour_radius must be > 0");
     WarmUp();

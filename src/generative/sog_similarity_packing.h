@@ -13,11 +13,10 @@
 
 namespace handtrack::sog_internal {
 
-// Image Gaussians per block: the shader's workgroup size, and the unit of its first reduction.
-// 48 rather than 64 so that lavapipe's 32 KiB of shared memory holds the tracker's 45 model
-// Gaussians (30 of the hand, 10 of the forearm, 5 on the fingertips) in one chunk: with 64 it held
-// 41, and the second chunk evaluated every pair twice (sog on lavapipe 9.6-11.5 fps on seed 1's
-// fingercount, fingerwave, flexex1 and random, with 48 12.8-16.6 fps).
+// Image Gaussians per block: the shader's workgroup size, and the unit of its first reduction,
+// so the CPU path's too (another size sums in another order). 48 since the shader kept every
+// pair's gradient terms in shared memory, of which lavapipe's 32 KiB then held the tracker's 45
+// model Gaussians; it no longer does.
 inline constexpr uint32_t kBlockSize = 48;
 
 // A double as a float plus the float nearest to what that float misses.

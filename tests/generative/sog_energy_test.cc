@@ -455,7 +455,8 @@ class VulkanSimilarityTest : public testing::VulkanTest {};
 
 // `test` (Vulkan, or the vectorised CPU path) vs the double reference, three rounds over cameras
 // 1..8, image counts around one block and far beyond, 0, 1, 30 and 100 model Gaussians (10%
-// invisible; 100 exceeds one shader chunk on any device, so that path is covered too), with one
+// invisible; 100 is more model Gaussians than the shader's workgroup has invocations, so that
+// each sums the gradients of two), with one
 // evaluator for all (buffers grow, commands re-record).
 void CompareOverRandomScenes(SimilarityEvaluator* test, const SimilarityOptions& options) {
   auto cpu = MakeCpuSimilarityEvaluator(options);
@@ -541,8 +542,8 @@ TEST(PerLeafSimilarity, MatchesTheReferenceOnRandomScenes) {
 // (sog_energy_simd.cc). Where the device's shader arithmetic is IEEE, as lavapipe's is, both give
 // the same bits, so that the cpu and vulkan backends track alike (float rounding differences
 // otherwise grow into different trajectories); on other devices only the bound above holds. The
-// scenes of CompareOverRandomScenes (one block, many, 100 model Gaussians: more than one shader
-// chunk) plus the tracker's size: five cameras of 300 leaves, 165 background leaves, 45 model
+// scenes of CompareOverRandomScenes (one block, many, 100 model Gaussians: more than a workgroup's
+// invocations) plus the tracker's size: five cameras of 300 leaves, 165 background leaves, 45 model
 // Gaussians.
 TEST_F(VulkanSimilarityTest, CpuPathEqualsTheShaderBitForBitOnLavapipe) {
   HANDTRACK_VULKAN_CONTEXT(ctx, false);
