@@ -20,6 +20,9 @@ struct ProjectedModelGaussian {
   double h = 0, s = 0, v = 0;
   double weight = 1;
   bool visible = true;             // false: behind the camera; contributes nothing
+
+  // Whether it adds anything to E_sim: visible, with a size and a weight.
+  bool Contributes() const { return visible && sigma > 0 && weight != 0; }
 };
 
 // What one camera contributes: its image SoG and the projected model Gaussians (same count and

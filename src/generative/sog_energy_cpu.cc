@@ -15,9 +15,9 @@
 // contribute nothing and get a zero gradient. A camera without an image SoG (image == nullptr)
 // counts as one without image Gaussians.
 #include <cmath>
-#include <future>
 #include <numbers>
 
+#include "generative/camera_threads.h"
 #include "generative/sog_energy.h"
 #include "handtrack/error.h"
 
@@ -42,10 +42,6 @@ struct PairTerm {
   double energy = 0;  // w_j E_ij
   double dx = 0, dy = 0, dsigma = 0;
 };
-
-bool Contributes(const ProjectedModelGaussian& m) {
-  return m.visible && m.sigma > 0 && m.weight != 0;
-}
 
 // The geometry of one pair: S = σi² + σj², μi - μj and D².
 struct PairGeometry {
@@ -82,7 +78,7 @@ void AddBackgroundTerm(const CameraSoG& camera, double background_weight, Camera
   for (const ImageGaussian& g : camera.image->background) {
     for (size_t j = 0; j < camera.model.size(); ++j) {
       const ProjectedModelGaussian& mg = camera.model[j];
-      if (!Contributes(mg) || !Within(g, mg, &p)) continue;
+      if (!mg.Contributes() || !Within(g, mg, &p)) continue;
       const PairTerm t = Term(p, mg, j, -background_weight);
       r->e_sim += t.energy;
       AddGradient(t, &r->gradient);
@@ -107,7 +103,7 @@ CameraResult EvaluateCamera(const CameraSoG& camera, const SimilarityOptions& op
     double sum = 0;
     for (size_t j = 0; j < m; ++j) {
       const ProjectedModelGaussian& mg = camera.model[j];
-      if (!Contributes(mg) || !Within(g, mg, &p)) continue;  // the cheap geometric test first
+      if (!mg.Contributes() || !Within(g, mg, &p)) continue;  // the cheap geometric test first
       const double d = ColourSimilarity(g.h, g.s, g.v, mg.h, mg.s, mg.v, options);
       if (d == 0) continue;
       terms.push_back(Term(p, mg, j, d));
@@ -130,22 +126,10 @@ class CpuSimilarityEvaluator final : public SimilarityEvaluator {
     if (!(options.colour_radius > 0)) throw Error("SoG similarity: colour_radius must be > 0");
   }
 
-  // Cameras are independent; with enough work the second half of them runs on a
-  // second thread. The per-camera results are summed in camera order either
-  // way, so the result does not depend on the split.
   void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
     std::vector<CameraResult> per_camera(cameras.size());
-    size_t pairs = 0;
-    for (const CameraSoG& c : cameras)
-      pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
-    const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
-    auto run = [&](size_t begin, size_t end) {
-      for (size_t c = begin; c < end; ++c) per_camera[c] = EvaluateCamera(cameras[c], options_);
-    };
-    std::future<void> second;
-    if (split > 0) second = std::async(std::launch::async, run, split, cameras.size());
-    run(0, split > 0 ? split : cameras.size());
-    if (second.valid()) second.get();
+    sog_internal::ForEachCamera(cameras, kPairsPerThread,
+                                [&](size_t c) { per_camera[c] = EvaluateCamera(cameras[c], options_); });
 
     out->e_sim = 0;
     out->e_self = 0;

@@ -21,9 +21,9 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <future>
 #include <numbers>
 
+#include "generative/camera_threads.h"
 #include "generative/colour_table.h"
 #include "generative/sog_energy.h"
 #include "handtrack/error.h"
@@ -56,10 +56,6 @@ struct CameraWork {
   double e_sim = 0, e_self = 0;
 };
 
-bool Contributes(const ProjectedModelGaussian& m) {
-  return m.visible && m.sigma > 0 && m.weight != 0;
-}
-
 void FillModel(const std::vector<ProjectedModelGaussian>& model, const std::vector<DistinctColour>& colours,
                ModelArrays* out) {
   const size_t n = model.size();
@@ -78,7 +74,7 @@ void FillModel(const std::vector<ProjectedModelGaussian>& model, const std::vect
     size_t u = 0;
     while (u < colours.size() && !(colours[u] == c)) ++u;
     out->colour[j] = static_cast<int>(u);
-    if (!Contributes(m)) continue;  // amplitude 0: no energy, no gradient
+    if (!m.Contributes()) continue;  // amplitude 0: no energy, no gradient
     out->x[j] = m.x;
     out->y[j] = m.y;
     out->sigma[j] = static_cast<float>(m.sigma);
@@ -189,24 +185,13 @@ class PerLeafSimilarityEvaluator final : public SimilarityEvaluator {
 
   void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
     work_.resize(cameras.size());
-    size_t pairs = 0;
-    for (const CameraSoG& c : cameras) {
-      pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
-    }
-    auto run = [&](size_t begin, size_t end) {
-      for (size_t c = begin; c < end; ++c) {
-        CameraWork& w = work_[c];
-        w.colours.clear();
-        AddDistinctColours(cameras[c].model, &w.colours);
-        FillModel(cameras[c].model, w.colours, &w.model);
-        EvaluateCamera(cameras[c].image, options_, &w);
-      }
-    };
-    const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
-    std::future<void> second;
-    if (split > 0) second = std::async(std::launch::async, run, split, cameras.size());
-    run(0, split > 0 ? split : cameras.size());
-    if (second.valid()) second.get();
+    sog_internal::ForEachCamera(cameras, kPairsPerThread, [&](size_t c) {
+      CameraWork& w = work_[c];
+      w.colours.clear();
+      AddDistinctColours(cameras[c].model, &w.colours);
+      FillModel(cameras[c].model, w.colours, &w.model);
+      EvaluateCamera(cameras[c].image, options_, &w);
+    });
 
     out->e_sim = out->e_self = 0;
     out->gradient.resize(cameras.size());

@@ -19,8 +19,8 @@
 #include <bit>
 #include <cmath>
 #include <cstdint>
-#include <future>
 
+#include "generative/camera_threads.h"
 #include "generative/colour_table.h"
 #include "generative/sog_energy.h"
 #include "generative/sog_similarity_packing.h"
@@ -117,6 +117,8 @@ HANDTRACK_SIMD_CLONES void PairTerms(const Block& b, uint32_t lanes, const Packe
     const float x = x0 + ((d2 - x0 * s) - x0 * s_error) * inv_s;
     const bool near = !(x > 87.0f);  // as the shader's test (a NaN passes it)
     const float d = colour_d[u];
+    // ExpNeg only within its range, also for the pairs dropped below (a NaN x must not reach its
+    // conversion to int).
     const float e = ((m.a * d) * (si2 * inv_s)) * ExpNeg(x <= 87.0f ? x : 0.0f);
     const float sigma_factor = ((2.0f * (si2 + sj2 * x)) * inv_s) * inv_sigma;
     const bool live = near && d != 0.0f;
@@ -311,30 +313,12 @@ class SimdSimilarityEvaluator final : public SimilarityEvaluator {
 
   void Evaluate(const std::vector<CameraSoG>& cameras, SimilarityResult* out) override {
     work_.resize(cameras.size());
-    size_t pairs = 0;
-    for (const CameraSoG& c : cameras) {
-      pairs += c.model.size() * (c.image ? c.image->gaussians.size() + c.image->background.size() : 0);
-    }
-    auto run = [&](size_t begin, size_t end) {
-      for (size_t c = begin; c < end; ++c) EvaluateCamera(cameras[c], options_, &work_[c]);
-    };
-    const size_t split = pairs >= 2 * kPairsPerThread ? cameras.size() / 2 : 0;
-    std::future<void> second;
-    if (split > 0) second = std::async(std::launch::async, run, split, cameras.size());
-    run(0, split > 0 ? split : cameras.size());
-    if (second.valid()) second.get();
-
-    // As the Vulkan host reads the shader's camera rows.
+    sog_internal::ForEachCamera(cameras, kPairsPerThread,
+                                [&](size_t c) { EvaluateCamera(cameras[c], options_, &work_[c]); });
     out->e_sim = out->e_self = 0;
     out->gradient.resize(cameras.size());
     for (size_t c = 0; c < cameras.size(); ++c) {
-      const std::vector<float>& row = work_[c].result;
-      out->e_sim += row[0];
-      out->e_self += row[1];
-      out->gradient[c].assign(cameras[c].model.size(), Gradient2D{});
-      for (size_t j = 0; j < cameras[c].model.size(); ++j) {
-        out->gradient[c][j] = Gradient2D{row[2 + 3 * j], row[3 + 3 * j], row[4 + 3 * j]};
-      }
+      sog_internal::AddCameraRow(work_[c].result.data(), c, cameras[c].model.size(), out);
     }
   }
 

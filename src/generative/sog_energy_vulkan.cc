@@ -9,23 +9,21 @@
 #include <algorithm>
 #include <cmath>
 #include <cstring>
-#include <numbers>
-#include <utility>
 
 #include "generative/colour_table.h"
 #include "generative/sog_energy.h"
+#include "generative/sog_similarity_packing.h"
 #include "gpu/buffer.h"
 #include "gpu/context.h"
 #include "gpu/kernel.h"
 #include "handtrack/error.h"
-#include "generative/sog_similarity_packing.h"
 #include "handtrack/shaders/sog_similarity_spv.h"
 
 namespace handtrack {
 namespace {
 
-using sog_internal::kBlockSize;
-constexpr uint32_t kWorkgroupSize = kBlockSize;
+// One workgroup per block of image Gaussians (pass 0), so its size is the block size.
+constexpr uint32_t kWorkgroupSize = sog_internal::kBlockSize;
 
 // Must match the push-constant block of sog_similarity.comp.
 struct Push {
@@ -102,12 +100,7 @@ class VulkanSimilarityEvaluator final : public SimilarityEvaluator {
     rows_.resize(cameras.size() * stride);
     result_->Download(rows_.data(), rows_.size() * sizeof(float));
     for (size_t c = 0; c < cameras.size(); ++c) {
-      const float* row = rows_.data() + c * stride;
-      out->e_sim += row[0];
-      out->e_self += row[1];
-      for (size_t j = 0; j < cameras[c].model.size(); ++j) {
-        out->gradient[c][j] = Gradient2D{row[2 + 3 * j], row[3 + 3 * j], row[4 + 3 * j]};
-      }
+      sog_internal::AddCameraRow(rows_.data() + c * stride, c, cameras[c].model.size(), out);
     }
   }
 

@@ -7,6 +7,7 @@
 #include <cstdint>
 #include <numbers>
 #include <utility>
+#include <vector>
 
 #include "generative/image_sog.h"
 #include "generative/sog_energy.h"
@@ -25,8 +26,6 @@ inline std::pair<float, float> HiLo(double x) {
   return {hi, static_cast<float>(x - hi)};
 }
 
-inline bool Contributes(const ProjectedModelGaussian& m) { return m.visible && m.sigma > 0 && m.weight != 0; }
-
 // A model Gaussian in one camera: the mean and colour as hi + lo pairs (so that μi - μj and
 // c_i - c_j are accurate to the last bit of the difference), σ, and a = w 2π σ² formed in double
 // (E_ij = a d σi²/S exp(-D²/S)); a = 0 for one that contributes nothing.
@@ -38,7 +37,7 @@ struct PackedModelGaussian {
 
 inline PackedModelGaussian Pack(const ProjectedModelGaussian& m) {
   PackedModelGaussian p;
-  if (!Contributes(m)) return p;
+  if (!m.Contributes()) return p;
   std::tie(p.x_hi, p.x_lo) = HiLo(m.x);
   std::tie(p.y_hi, p.y_lo) = HiLo(m.y);
   std::tie(p.h_hi, p.h_lo) = HiLo(m.h);
@@ -63,6 +62,16 @@ inline PackedImageGaussian PackLeaf(const ImageGaussian& g, float clamp_factor) 
 inline PackedImageGaussian PackBackgroundLeaf(const ImageGaussian& g, double background_weight) {
   return {static_cast<float>(g.x), static_cast<float>(g.y), static_cast<float>(double(g.sigma) * g.sigma),
           0, 0, 0, 0, static_cast<float>(-background_weight)};
+}
+
+// What the shader's pass 1 leaves per camera: [E_sim, E_self, (dx, dy, dσ) per model Gaussian].
+// Adds camera c's row to out's sums (in double, cameras in order) and sets its gradient.
+inline void AddCameraRow(const float* row, size_t c, size_t models, SimilarityResult* out) {
+  out->e_sim += row[0];
+  out->e_self += row[1];
+  std::vector<Gradient2D>& gradient = out->gradient[c];
+  gradient.resize(models);
+  for (size_t j = 0; j < models; ++j) gradient[j] = Gradient2D{row[2 + 3 * j], row[3 + 3 * j], row[4 + 3 * j]};
 }
 
 }  // namespace handtrack::sog_internal

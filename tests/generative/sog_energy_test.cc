@@ -458,11 +458,9 @@ class VulkanSimilarityTest : public testing::VulkanTest {};
 // invisible; 100 is more model Gaussians than the shader's workgroup has invocations, so that
 // each sums the gradients of two), with one
 // evaluator for all (buffers grow, commands re-record).
-void CompareOverRandomScenes(SimilarityEvaluator* test, const SimilarityOptions& options) {
-  auto cpu = MakeCpuSimilarityEvaluator(options);
-  SimilarityEvaluator* gpu_eval = test;
-  std::mt19937 rng(42);
-  ErrorStats energy, self, gradient;
+// The scenes of CompareOverRandomScenes, each passed to `use`; returns their count.
+template <typename Use>
+int ForEachRandomScene(std::mt19937& rng, const Use& use) {
   int scenes = 0;
   for (int round = 0; round < 3; ++round) {
     for (const int images : {0, 1, 63, 64, 65, 1000, 5000}) {
@@ -472,25 +470,36 @@ void CompareOverRandomScenes(SimilarityEvaluator* test, const SimilarityOptions&
         // Background leaves: none, or a third as many as image Gaussians (in every round, one
         // camera's worth beyond a block).
         Scene scene = RandomScene(rng, cameras, images, models, round == 0 ? 0 : images / 3);
-        MoveAwayFromClamp(&scene, options, 1e-4);
-        SimilarityResult ref, got;
-        cpu->Evaluate(scene.cameras, &ref);
-        gpu_eval->Evaluate(scene.cameras, &got);
-        ASSERT_EQ(got.gradient.size(), ref.gradient.size());
-        if (ref.e_sim == 0) {
-          EXPECT_EQ(got.e_sim, 0.0) << images << " image, " << models << " model Gaussians";
-        } else {
-          energy.errors.push_back(RelativeEnergyError(got.e_sim, ref.e_sim));
-        }
-        if (ref.e_self > 0) self.errors.push_back(RelativeEnergyError(got.e_self, ref.e_self));
-        for (size_t c = 0; c < ref.gradient.size(); ++c) {
-          ASSERT_EQ(got.gradient[c].size(), ref.gradient[c].size());
-          AddGradientErrors(got.gradient[c], ref.gradient[c],
-                            1e-8 * SelfEnergy(*scene.cameras[c].image), &gradient);
-        }
+        use(scene);
       }
     }
   }
+  return scenes;
+}
+
+void CompareOverRandomScenes(SimilarityEvaluator* test, const SimilarityOptions& options) {
+  auto cpu = MakeCpuSimilarityEvaluator(options);
+  SimilarityEvaluator* gpu_eval = test;
+  std::mt19937 rng(42);
+  ErrorStats energy, self, gradient;
+  const int scenes = ForEachRandomScene(rng, [&](Scene& scene) {
+    MoveAwayFromClamp(&scene, options, 1e-4);
+    SimilarityResult ref, got;
+    cpu->Evaluate(scene.cameras, &ref);
+    gpu_eval->Evaluate(scene.cameras, &got);
+    ASSERT_EQ(got.gradient.size(), ref.gradient.size());
+    if (ref.e_sim == 0) {
+      EXPECT_EQ(got.e_sim, 0.0) << scene.images[0].gaussians.size() << " image, "
+                                << scene.cameras[0].model.size() << " model Gaussians";
+    } else {
+      energy.errors.push_back(RelativeEnergyError(got.e_sim, ref.e_sim));
+    }
+    if (ref.e_self > 0) self.errors.push_back(RelativeEnergyError(got.e_self, ref.e_self));
+    for (size_t c = 0; c < ref.gradient.size(); ++c) {
+      ASSERT_EQ(got.gradient[c].size(), ref.gradient[c].size());
+      AddGradientErrors(got.gradient[c], ref.gradient[c], 1e-8 * SelfEnergy(*scene.cameras[c].image), &gradient);
+    }
+  });
   std::cout << "colour radius " << options.colour_radius << ": "
             << (test->backend() == Backend::kVulkan ? "Vulkan" : "vectorised CPU")
             << " vs the double reference over " << scenes
@@ -570,14 +579,7 @@ TEST_F(VulkanSimilarityTest, CpuPathEqualsTheShaderBitForBitOnLavapipe) {
         }
       }
     };
-    for (int round = 0; round < 3; ++round) {
-      for (const int images : {0, 1, 63, 64, 65, 1000, 5000}) {
-        for (const int models : {0, 1, 30, 100}) {
-          compare(RandomScene(rng, 1 + scenes % 8, images, models, round == 0 ? 0 : images / 3));
-          ++scenes;
-        }
-      }
-    }
+    scenes += ForEachRandomScene(rng, compare);
     for (int k = 0; k < 10; ++k, ++scenes) compare(RandomScene(rng, 5, 300, 45, 165));
     std::printf("colour radius %.2f: %d of %d values differ over %d scenes\n", options.colour_radius,
                 different, values, scenes);

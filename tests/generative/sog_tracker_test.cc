@@ -69,7 +69,14 @@ Scene Render(const HandModel& model, const Rig& rig, const Pose& pose, bool nois
 
 using test::MeanSiteErrorMm;
 
-class SogTrackerTest : public ::testing::Test {
+// The default hand, rig and tracker configuration, which the tests below vary.
+struct DefaultSetup {
+  HandModel model_ = DefaultHandModel();
+  Rig rig_ = DefaultRig();
+  TrackerConfig config_ = DefaultTrackerConfig();
+};
+
+class SogTrackerTest : public ::testing::Test, protected DefaultSetup {
  protected:
   // How far (mean site error, mm) the optimiser drifts from `truth` when the frame rendered there
   // is held for five frames, each optimised from the last result.
@@ -81,10 +88,6 @@ class SogTrackerTest : public ::testing::Test {
     for (int frame = 0; frame < 5; ++frame) pose = tracker.Optimise(pose).pose;
     return MeanSiteErrorMm(model_, pose, truth);
   }
-
-  HandModel model_ = DefaultHandModel();
-  Rig rig_ = DefaultRig();
-  TrackerConfig config_ = DefaultTrackerConfig();
 };
 
 // The analytic dε/dΘ (chain rule through Ψ and the kinematic Jacobians) against central finite
@@ -461,12 +464,7 @@ TEST_F(SogTrackerTest, SequenceSearchesFingersInTurn) {
   }
 }
 
-class SogTrackerVulkanTest : public testing::VulkanTest {
- protected:
-  HandModel model_ = DefaultHandModel();
-  Rig rig_ = DefaultRig();
-  TrackerConfig config_ = DefaultTrackerConfig();
-};
+class SogTrackerVulkanTest : public testing::VulkanTest, protected DefaultSetup {};
 
 // The CPU path of the similarity performs the shader's float operations in the shader's order
 // (sog_energy_simd.cc), so on lavapipe, whose shader arithmetic is IEEE, the two backends'
