@@ -89,6 +89,48 @@ double MeanSiteDifferenceMm(const fs::path& a_csv, const fs::path& b_csv, int fr
   return n > 0 ? sum / n : 1e9;
 }
 
+// The images a live run's --stats say were lost: failed, from a lost camera, or a time slot some
+// cameras missed. Any of them shifts or skips a set, so the run no longer sees the fakes' frames
+// 0, 1, 2, ... in order.
+int LostImages(const nlohmann::json& stats) {
+  int lost = stats["sets_incomplete"].get<int>();
+  for (const auto& [name, c] : stats["cameras"].items()) lost += c["failed"].get<int>() + c["lost"].get<int>();
+  return lost;
+}
+
+// Runs `handtrack track --live ... --stats STATS` against a fresh serve-fake session until one
+// run loses no image (at most three runs): on a loaded 2-core machine a fake's first image
+// occasionally fails at the client, the run then starts at the fakes' frame 1, and comparing it
+// row by row with offline tracking would compare different frames. A lost image must be counted
+// in the stats (that is checked by LiveTrackingGoesOnUnderOnePercentPacketLoss); a run that lost
+// none must equal offline tracking.
+struct LiveSession {
+  testing::CliResult result;
+  nlohmann::json stats;
+  int attempts = 0;
+};
+LiveSession RunLiveUntilNothingLost(const std::string& serve_args, const std::string& track_args,
+                                    const fs::path& rig, const fs::path& stats_json, const fs::path& log) {
+  LiveSession session;
+  for (session.attempts = 1; session.attempts <= 3; ++session.attempts) {
+    fs::remove(rig);
+    ServeFake server(serve_args + " --rig-out " + rig.string(), log);
+    if (!server.WaitFor(rig, 20.0)) {
+      ADD_FAILURE() << "serve-fake did not start: " << testing::Slurp(log);
+      return session;
+    }
+    session.result = RunHandtrack("track --live --rig " + rig.string() + track_args + " --stats " + stats_json.string());
+    EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(log);
+    if (session.result.status != 0) return session;
+    session.stats = nlohmann::json::parse(testing::Slurp(stats_json));
+    if (LostImages(session.stats) == 0) return session;
+    std::cout << "live run " << session.attempts << " lost " << LostImages(session.stats)
+              << " images; running it again:\n" << session.result.out;
+  }
+  ADD_FAILURE() << "three live runs in a row lost images";
+  return session;
+}
+
 bool Same(const cv::Mat& a, const cv::Mat& b) {
   return a.size() == b.size() && a.type() == b.type() && cv::norm(a, b, cv::NORM_INF) == 0;
 }
@@ -192,18 +234,16 @@ TEST(LiveCli, LiveTrackingOfServedFramesEqualsOfflineTracking) {
   const auto offline = RunHandtrack("track " + source.string() + " --out " + (dir / "offline.csv").string() + tracker);
   ASSERT_EQ(offline.status, 0) << offline.err;
 
-  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 3 --first-host 80",
-                   dir / "serve.log");
-  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
-  const auto live = RunHandtrack("track --live --rig " + rig.string() + " --out " + (dir / "live.csv").string() +
-                                 tracker + " --init-pose " + (source / "annotations" / "pose.csv").string() +
-                                 " --backgrounds " + source.string() + " --sync-clock device --stats " +
-                                 (dir / "live.json").string());
-  EXPECT_EQ(server.Stop(), 0);
-  ASSERT_EQ(live.status, 0) << live.err;
-  std::cout << live.out;
-  const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
-  ASSERT_EQ(stats["sets_superseded"].get<int>(), 0) << "the tracker fell behind and skipped frames: " << live.out;
+  const LiveSession live = RunLiveUntilNothingLost(
+      "--from " + source.string() + " --fps 3 --first-host 80",
+      " --out " + (dir / "live.csv").string() + tracker + " --init-pose " +
+          (source / "annotations" / "pose.csv").string() + " --backgrounds " + source.string() + " --sync-clock device",
+      rig, dir / "live.json", dir / "serve.log");
+  ASSERT_EQ(live.result.status, 0) << live.result.err;
+  ASSERT_EQ(LostImages(live.stats), 0);
+  std::cout << live.result.out;
+  const nlohmann::json& stats = live.stats;
+  ASSERT_EQ(stats["sets_superseded"].get<int>(), 0) << "the tracker fell behind and skipped frames: " << live.result.out;
   EXPECT_GT(stats["fps"].get<double>(), 0.0);
   EXPECT_GT(stats["latency_ms"]["mean"].get<double>(), 0.0);
 
@@ -226,17 +266,16 @@ TEST(LiveCli, LiveHybridTrackingFromDepthEqualsOfflineTracking) {
                                     (dir / "offline.csv").string() + tracker);
   ASSERT_EQ(offline.status, 0) << offline.err;
 
-  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 3 --first-host 140",
-                   dir / "serve.log");
-  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
-  const auto live = RunHandtrack("track --live --rig " + rig.string() + " --out " + (dir / "live.csv").string() +
-                                 tracker + " --backgrounds " + source.string() +
-                                 " --display off --sync-clock device --stats " + (dir / "live.json").string());
-  EXPECT_EQ(server.Stop(), 0);
-  ASSERT_EQ(live.status, 0) << live.err;
-  EXPECT_NE(live.err.find("headless: --display off"), std::string::npos) << live.err;
-  const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
-  ASSERT_EQ(stats["sets_superseded"].get<int>(), 0) << "the tracker fell behind and skipped frames: " << live.out;
+  const LiveSession live = RunLiveUntilNothingLost(
+      "--from " + source.string() + " --fps 3 --first-host 140",
+      " --out " + (dir / "live.csv").string() + tracker + " --backgrounds " + source.string() +
+          " --display off --sync-clock device",
+      rig, dir / "live.json", dir / "serve.log");
+  ASSERT_EQ(live.result.status, 0) << live.result.err;
+  ASSERT_EQ(LostImages(live.stats), 0);
+  EXPECT_NE(live.result.err.find("headless: --display off"), std::string::npos) << live.result.err;
+  const nlohmann::json& stats = live.stats;
+  ASSERT_EQ(stats["sets_superseded"].get<int>(), 0) << "the tracker fell behind and skipped frames: " << live.result.out;
   EXPECT_EQ(stats["method"], "hybrid");
   EXPECT_FALSE(stats["window"].get<bool>());
   const double mean_mm = MeanSiteDifferenceMm(dir / "offline.csv", dir / "live.csv", kFrames);
