@@ -23,7 +23,9 @@ palm_frame:
   ransac_threshold_mm: 5.
   ransac_iterations: 60
   plane_far_fraction: 0.6
-  min_confidence: 0.3
+  min_confidence: 0.2
+  centre_from_wrist: 1
+  wrist_width_ratio: 1.08
   kalman: 1
   kalman_process_noise: 4.0e-3
   kalman_measurement_noise: 2.0e-3

@@ -75,6 +75,8 @@ DiscriminativeOptions ParseDiscriminativeConfig(std::string_view text, const std
   palm.Int("ransac_iterations", &p.ransac_iterations, 1, 100000);
   palm.Double("plane_far_fraction", &p.plane_far_fraction, 0.05, 1);
   palm.Double("min_confidence", &p.min_confidence, 0, 1);
+  palm.Bool("centre_from_wrist", &p.centre_from_wrist);
+  palm.Double("wrist_width_ratio", &p.wrist_width_ratio, 1, 2);
   palm.Bool("kalman", &p.kalman);
   palm.Double("kalman_process_noise", &p.kalman_process_noise, 1e-12, kBig);
   palm.Double("kalman_measurement_noise", &p.kalman_measurement_noise, 1e-12, kBig);

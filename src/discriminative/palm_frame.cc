@@ -203,12 +203,46 @@ Eigen::Vector3d HandAxis(const std::vector<Eigen::Vector3f>& points, const Eigen
   return (major.x() * e1 + major.y() * e2).normalized();
 }
 
+// The wrist's position along the finger axis y, relative to `centre` (the centre of the palm
+// points' bounding box on the palm plane), mm; nullopt when the profile is too short or shows no
+// narrowing (PalmFrameOptions::centre_from_wrist). A bin's width is the 3rd..97th percentile
+// span, along x, of the hand's points in it, so that a few flying pixels do not widen it.
+std::optional<double> WristAlongFingerAxis(const std::vector<Eigen::Vector3f>& points,
+                                           const Eigen::Vector3d& centre, const Eigen::Vector3d& x,
+                                           const Eigen::Vector3d& y, const PalmFrameOptions& o) {
+  const int bins = static_cast<int>(o.profile_length_mm / o.profile_bin_mm);
+  std::vector<std::vector<double>> across(bins);  // bin i: y in [-(i + 1) bin, -i bin)
+  for (const Eigen::Vector3f& p : points) {
+    const Eigen::Vector3d d = p.cast<double>() - centre;
+    const int i = static_cast<int>(std::floor(-y.dot(d) / o.profile_bin_mm));
+    if (i >= 0 && i < bins) across[i].push_back(x.dot(d));
+  }
+  // The profile ends at the first bin without points (the hand's end, or a gap).
+  std::vector<double> width;
+  for (auto& a : across) {
+    if (a.size() < 5) break;
+    width.push_back(Percentile(a, 0.97) - Percentile(a, 0.03));
+  }
+  const int n = static_cast<int>(width.size());
+  if (n * o.profile_bin_mm < o.min_profile_mm) return std::nullopt;
+  const double forearm = Percentile(std::vector<double>(width.begin() + n / 2, width.end()), 0.5);
+  const double threshold = o.wrist_width_ratio * forearm;
+  int i = 0;
+  while (i + 2 < n && !(width[i] < threshold && width[i + 1] < threshold && width[i + 2] < threshold)) ++i;
+  if (i + 2 >= n) return std::nullopt;
+  // Where the width crosses the threshold, between the centres of bins i - 1 and i.
+  const double above = i > 0 ? width[i - 1] : threshold;
+  const double t = above > width[i] ? std::clamp((threshold - width[i]) / (above - width[i]), 0.0, 1.0) : 0.5;
+  return -(i + 0.5 - t) * o.profile_bin_mm;
+}
+
 }  // namespace
 
 PalmFrameOptions PalmFrameOptionsForModel(const HandModel& model, PalmFrameOptions options) {
   options.centre_depth_mm =
       model.palm_slab_centre.z() + model.palm_half_extents.z() - model.palm_centre.z();
   options.centre_offset_mm = (model.palm_centre - model.palm_slab_centre).head<2>();
+  options.wrist_to_slab_centre_mm = model.palm_slab_centre.y();
   if (model.handedness == Handedness::kLeft) options.centre_offset_mm.x() *= -1;  // mirrored x
 
   return options;
@@ -299,12 +333,12 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
     const double bc = 0.5 * (Percentile(b, 0.01) + Percentile(b, 0.99));
     return Eigen::Vector3d(plane.point + ac * xx + bc * yy);
   };
-  const Eigen::Vector3d surface_centre = centre_on_plane(y);
+  const Eigen::Vector3d points_centre = centre_on_plane(y);
   // Sign of the finger axis: toward the removed (finger) pixels; else keep the previous
   // direction; else fingers up in the image (-y of the camera).
   bool decided = false;
   if (finger_count >= options_.finger_side_min_pixels) {
-    const double s = y.dot(finger_sum / finger_count - surface_centre);
+    const double s = y.dot(finger_sum / finger_count - points_centre);
     if (std::abs(s) >= options_.finger_side_min_mm) {
       if (s < 0) y = -y;
       decided = true;
@@ -323,7 +357,18 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
   if (options_.kalman) f.Smooth(options_, &y, &n);
   f.missed = 0;
 
+  // The centre along the finger axis from the wrist, where the profile shows one.
+  Eigen::Vector3d surface_centre = points_centre;
+  bool from_wrist = false;
+  if (options_.centre_from_wrist) {
+    if (const auto wrist = WristAlongFingerAxis(segment.points, points_centre, y.cross(n), y, options_)) {
+      surface_centre = points_centre + (*wrist + options_.wrist_to_slab_centre_mm) * y;
+      from_wrist = true;
+    }
+  }
+
   PalmFrame out;
+  out.centre_from_wrist = from_wrist;
   out.rotation.col(0) = y.cross(n);
   out.rotation.col(1) = y;
   out.rotation.col(2) = n;

@@ -33,6 +33,7 @@ struct PalmFrame {
   Eigen::Vector3d surface_centre = Eigen::Vector3d::Zero();
   cv::Point2f centre_pixel;
   float palm_radius_px = 0;
+  bool centre_from_wrist = false;  // the centre was placed from the wrist (see PalmFrameOptions)
 
   Eigen::Vector3d x_axis() const { return rotation.col(0); }
   Eigen::Vector3d finger_axis() const { return rotation.col(1); }
@@ -66,9 +67,12 @@ struct PalmFrameOptions {
   // would tilt the plane (measured on the fingercount sequence: 30 degrees normal error with all
   // points, 5 degrees with the farthest 60 %).
   double plane_far_fraction = 0.6;
-  // Fewer palm points than this, or a consensus below min_confidence: no palm frame.
+  // Fewer palm points than this, or a consensus below min_confidence: no palm frame. A fist seen
+  // from the palm side shows curled fingers, not the palm's plane: 27-29 % of its palm points
+  // are in the consensus (fingercount, seed 5), and its frames from them are as good as the
+  // others' (centre 4.5 mm, max 10 mm); at 0.3 those frames had no palm frame at all.
   int min_palm_points = 40;
-  double min_confidence = 0.3;
+  double min_confidence = 0.2;
   // Distance from the palm's visible surface to the palm-centre site, along -normal, mm: the
   // origin is the site of the hand model (PalmFrameOptionsForModel sets it from the model).
   double centre_depth_mm = 0.0;
@@ -76,6 +80,27 @@ struct PalmFrameOptions {
   // palm frame), mm: a person's annotated palm centre need not be the slab's centre
   // (hand_model.h, palm_slab_centre). PalmFrameOptionsForModel sets it from the model.
   Eigen::Vector2d centre_offset_mm = Eigen::Vector2d::Zero();
+  // The palm centre along the finger axis from the wrist (WristAlongFingerAxis, palm_frame.cc): the hand's
+  // width across the finger axis, in bins of profile_bin_mm from the palm points' centre toward
+  // the forearm, steps down to the forearm's width at the wrist. Fingers held together are as
+  // wide as the palm and survive the opening, so the palm points alone put the centre 20-55 mm toward the
+  // fingers in fingerwave and pinch frames; the wrist has no such ambiguity. Measured on the
+  // seven motions (default model, seed 3, 30 frames each): mean centre error 3-5 mm, none over
+  // 20 mm, against 7-23 mm and 37 of 210 frames over 20 mm from the palm points alone.
+  bool centre_from_wrist = true;
+  double profile_bin_mm = 3.0;
+  // The profile reaches this far beyond the palm points' centre, and must reach at least
+  // min_profile_mm for the wrist to be looked for (else the palm points' centre stands).
+  double profile_length_mm = 150.0;
+  double min_profile_mm = 90.0;
+  // The forearm's width is the median width of the profile's far half; the wrist is where the
+  // width, going from the palm toward the forearm, first stays below this multiple of it for
+  // three bins (a forearm narrows to the wrist and widens toward the elbow: 0.7 of the palm's
+  // width at the wrist, hand_model.h's forearm in the fit; the palm's heel is wider at once).
+  double wrist_width_ratio = 1.08;
+  // The palm slab's centre lies this far from the wrist along the finger axis, mm:
+  // PalmFrameOptionsForModel sets it from the model (palm_slab_centre.y).
+  double wrist_to_slab_centre_mm = 46.0;
   // Finger direction sign: the fingers are where the pixels the opening removed lie. Their 3D
   // centroid must lie at least this far along the axis from the palm centre to decide the sign;
   // otherwise the previous frame's direction (or, with none, "fingers up in the image") decides.

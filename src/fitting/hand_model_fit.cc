@@ -604,8 +604,14 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // the hybrid tracker's errors as they were (4.73 -> 4.68 mm on the seven procedural sequences,
 // 5.06 -> 5.05 mm on the Dexter 1 replays) but moved the starts enough to put 2 of the 22 fit
 // tests over their bounds (1.15 and shape 1 from depth, by 0.7 and 1.0 mm on one bone).
+// Likewise the palm centre from the palm points alone, not from the wrist (PalmFrameOptions::
+// centre_from_wrist), which came later. With the wrist the mean bone error from depth fell on
+// four of the seven hands (0.92 0.78 -> 0.54 mm, 1.15 1.47 -> 0.92, shape 1 1.11 -> 0.47,
+// shape 2 1.04 -> 0.55) and rose on three (0.85 1.05 -> 1.13, 1.08 0.79 -> 1.15, shape 3 0.42 ->
+// 0.67), and shape 3's fist settled with the ring finger 7 % short, one bone 3.2 mm over its bound.
 DiscriminativeOptions FitDiscriminativeOptions(DiscriminativeOptions o) {
   o.retrieval.free_space_weight = 0;
+  o.palm.centre_from_wrist = false;
   return o;
 }
 

@@ -86,6 +86,10 @@ TEST(DetectCliTest, AllZeroDepthGivesAnEmptyResult) {
 // NYU test frame 1 (640x480 Kinect, hand at about 750 mm; the depth is encoded in G and B of an
 // 8-bit RGB PNG, so it is re-encoded as the 16-bit PNG the command reads). The palm centre must
 // land within 30 mm of the annotated palm joint (which lies inside the hand, behind the skin).
+// The two are not the same point: NYU's palm joint lies 81 mm from its wrist joint, toward the
+// knuckles, where the default model's palm centre lies 46 mm from the wrist. Measured: 23.2 mm
+// apart, 21 mm of it along the hand toward the wrist (14.4 mm when the centre came from the palm
+// points alone, which the fingers pull toward the knuckles).
 TEST(DetectCliTest, NyuKinectFramePalmCentre) {
   HANDTRACK_SKIP_WITHOUT_DATA(data);
   const std::filesystem::path nyu = std::filesystem::path(data) / "nyu";

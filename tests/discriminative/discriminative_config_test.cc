@@ -26,6 +26,8 @@ TEST(DiscriminativeConfigTest, BuiltInFileHasTheCodeDefaults) {
   EXPECT_EQ(a.ransac_iterations, b.ransac_iterations);
   EXPECT_EQ(a.plane_far_fraction, b.plane_far_fraction);
   EXPECT_EQ(a.min_confidence, b.min_confidence);
+  EXPECT_EQ(a.centre_from_wrist, b.centre_from_wrist);
+  EXPECT_EQ(a.wrist_width_ratio, b.wrist_width_ratio);
   EXPECT_EQ(a.kalman, b.kalman);
   EXPECT_EQ(a.kalman_process_noise, b.kalman_process_noise);
   EXPECT_EQ(a.kalman_measurement_noise, b.kalman_measurement_noise);

@@ -21,12 +21,14 @@ using testing::DepthFrame;
 struct PalmErrors {
   std::vector<double> centre_mm, finger_axis_deg, normal_deg;
   int missing = 0;
+  int from_wrist = 0;  // frames whose centre was placed from the wrist
 };
 
 PalmErrors RunPalm(const HandModel& model, const std::vector<DepthFrame>& frames,
-               const SegmentationOptions& seg_options = {}) {
+                   const SegmentationOptions& seg_options = {},
+                   const PalmFrameOptions& options = PalmFrameOptions()) {
   const Camera camera = testing::DepthOnlyRig().cameras[0];
-  PalmFrameEstimator estimator(PalmFrameOptionsForModel(model));
+  PalmFrameEstimator estimator(PalmFrameOptionsForModel(model, options));
   PalmErrors e;
   for (const DepthFrame& f : frames) {
     const auto seg = SegmentHand(f.depth_mm, camera, seg_options);
@@ -36,6 +38,7 @@ PalmErrors RunPalm(const HandModel& model, const std::vector<DepthFrame>& frames
       continue;
     }
     const PalmFrame truth = PalmFrameOfPose(model, f.pose);
+    e.from_wrist += palm->centre_from_wrist;
     e.centre_mm.push_back((palm->origin - truth.origin).norm());
     e.finger_axis_deg.push_back(AngleDeg(palm->finger_axis(), truth.finger_axis()));
     e.normal_deg.push_back(AngleDeg(palm->normal(), truth.normal()));
@@ -57,8 +60,9 @@ void Print(const char* name, const PalmErrors& e) {
 
 // Open-hand motions (abduction, random), 30 frames each at every 2nd pose, default sensor noise,
 // forearm and background: the palm centre and the axes follow the model's palm frame. Measured
-// (default model, seed 3): abdadd 6.6 mm / 3.1 deg / 2.5 deg, random 8.8 mm / 3.1 / 2.4 (mean
-// centre error / finger axis / normal).
+// (default model, seed 3): abdadd 3.3 mm / 3.1 deg / 2.5 deg, random 3.4 mm / 3.1 / 2.4 (mean
+// centre error / finger axis / normal; the centre was 6.6 and 8.8 mm before it came from the
+// wrist).
 TEST(PalmFrameTest, FollowsTheModelPalmOnOpenHandSequences) {
   const HandModel model = DefaultHandModel();
   for (MotionKind m : {MotionKind::kAbdAdd, MotionKind::kRandom}) {
@@ -75,7 +79,7 @@ TEST(PalmFrameTest, FollowsTheModelPalmOnOpenHandSequences) {
 // A person's palm-centre site need not be the centre of the palm's skin: the Dexter 1 replay
 // models put it about (11, 21) mm off in the palm plane (synth/replay.h, palm_centre_offset_mm).
 // The palm frame's origin is the site, not the slab's centre: without the in-plane offset the
-// centre error here is about 24 mm.
+// centre error here is about 24 mm. Measured: 2.8 mm.
 TEST(PalmFrameTest, OriginIsThePalmCentreSiteWhenItIsOffTheSlabCentre) {
   HandModel model = DefaultHandModel();
   model.palm_centre += Eigen::Vector3d(11, 21, 0);
@@ -86,8 +90,9 @@ TEST(PalmFrameTest, OriginIsThePalmCentreSiteWhenItIsOffTheSlabCentre) {
 }
 
 // Counting from a fist: curled fingers cover the palm. The plane is fitted to the palm's farther
-// points (PalmFrameOptions::plane_far_fraction), so it stays on the palm. Measured: 9.0 mm /
-// 3.3 deg / 4.8 deg (with all points it was 22.6 mm / 27.8 / 30.1).
+// points (PalmFrameOptions::plane_far_fraction), so it stays on the palm. Measured: 3.6 mm /
+// 3.3 deg / 4.8 deg (with all points it was 22.6 mm / 27.8 / 30.1; 9.0 mm before the centre came
+// from the wrist).
 TEST(PalmFrameTest, CurledFingersOverThePalm) {
   const HandModel model = DefaultHandModel();
   const PalmErrors e =
@@ -100,28 +105,59 @@ TEST(PalmFrameTest, CurledFingersOverThePalm) {
   EXPECT_LT(Mean(e.normal_deg), 7.0);
 }
 
-// A known gap, held as a regression floor: fingers held together (fingerwave, pinch, tigergrasp)
-// are wider than the opening, so it keeps them with the palm, and PalmCircle's pull toward the
-// few finger pixels left (the tips) puts the palm circle on the fingers: the centre lands 20-60
-// mm toward them. Measured (seed 3): frames over 20 mm fingerwave 12, pinch 17, tigergrasp 4 of
-// 30; mean centre error 14.6, 23.4 and 8.7 mm (max 36, 56, 26). Choosing among candidate
-// circles by their plane's consensus, a consensus grown beyond the circle, and cuts at depth
-// edges or valleys between fingers each did worse over seeds 3, 5 and 7 (the sensor noise makes
-// edges everywhere).
-TEST(PalmFrameTest, FingersHeldTogetherKnownGap) {
+// Fingers held together (fingerwave, pinch, tigergrasp) are wider than the opening, so it keeps
+// them with the palm, and the palm points alone put the centre 20-60 mm toward the fingers. The
+// wrist, where the hand's width steps down to the forearm's, has no such ambiguity. Measured
+// (seeds 3 and 5, 30 frames each): mean centre error 3.0-5.7 mm, at most 11.9 mm; from the palm
+// points alone 8.7-27.9 mm, and 68 of the 180 frames over 20 mm off.
+TEST(PalmFrameTest, FingersHeldTogetherTheWristPlacesTheCentre) {
   const HandModel model = DefaultHandModel();
-  const std::pair<MotionKind, int> bounds[] = {
-      {MotionKind::kFingerWave, 13}, {MotionKind::kPinch, 18}, {MotionKind::kTigerGrasp, 6}};
-  for (const auto& [motion, most_off] : bounds) {
-    const PalmErrors e = RunPalm(model, testing::RenderMotion(model, motion, 30, /*seed=*/3, /*stride=*/2));
-    Print(MotionName(motion).c_str(), e);
-    const int off = static_cast<int>(std::count_if(e.centre_mm.begin(), e.centre_mm.end(),
-                                                   [](double c) { return c > 20.0; }));
-    std::printf("%-12s %d of %zu frames with the centre over 20 mm off\n", MotionName(motion).c_str(),
-                off, e.centre_mm.size());
-    EXPECT_EQ(e.missing, 0) << MotionName(motion);
-    EXPECT_LE(off, most_off) << MotionName(motion);
+  PalmFrameOptions points_only;
+  points_only.centre_from_wrist = false;
+  int off_before = 0;
+  for (uint64_t seed : {3, 5}) {
+    for (MotionKind motion : {MotionKind::kFingerWave, MotionKind::kPinch, MotionKind::kTigerGrasp}) {
+      const auto frames = testing::RenderMotion(model, motion, 30, seed, /*stride=*/2);
+      const PalmErrors e = RunPalm(model, frames);
+      const PalmErrors before = RunPalm(model, frames, {}, points_only);
+      Print(MotionName(motion).c_str(), e);
+      const auto over_20 = [](const PalmErrors& p) {
+        return std::count_if(p.centre_mm.begin(), p.centre_mm.end(), [](double c) { return c > 20.0; });
+      };
+      off_before += static_cast<int>(over_20(before));
+      EXPECT_EQ(e.missing, 0) << MotionName(motion) << " seed " << seed;
+      EXPECT_EQ(e.from_wrist, 30) << MotionName(motion) << " seed " << seed;
+      EXPECT_EQ(over_20(e), 0) << MotionName(motion) << " seed " << seed;
+      EXPECT_LT(Mean(e.centre_mm), 7.0) << MotionName(motion) << " seed " << seed;
+    }
   }
+  std::printf("from the palm points alone: %d of 180 frames with the centre over 20 mm off\n", off_before);
+  EXPECT_GE(off_before, 40) << "the sequences no longer show the case the wrist is there for";
+}
+
+// A fist seen from the palm side: only 27-29 % of its palm points lie on one plane (curled
+// fingers cover the palm), which min_confidence accepts; the frame is as good as an open hand's.
+// At a minimum consensus of 0.3, 6 of these 30 frames had no palm frame.
+TEST(PalmFrameTest, FistFacingTheCamera) {
+  const HandModel model = DefaultHandModel();
+  const PalmErrors e =
+      RunPalm(model, testing::RenderMotion(model, MotionKind::kFingerCount, 30, /*seed=*/5, /*stride=*/2));
+  Print("fingercount", e);
+  EXPECT_EQ(e.missing, 0);
+  EXPECT_LT(Mean(e.centre_mm), 7.0);
+  EXPECT_LT(Max(e.centre_mm), 15.0);
+}
+
+// Without a forearm in view (cut by the workspace, or a hand alone) the width profile is too short
+// to show a wrist: the centre comes from the palm points, as good as before on an open hand.
+TEST(PalmFrameTest, WithoutAForearmTheCentreComesFromThePalmPoints) {
+  const HandModel model = DefaultHandModel();
+  const PalmErrors e = RunPalm(
+      model, testing::RenderMotion(model, MotionKind::kAbdAdd, 30, /*seed=*/3, /*stride=*/2, /*forearm=*/false));
+  Print("no forearm", e);
+  EXPECT_EQ(e.missing, 0);
+  EXPECT_EQ(e.from_wrist, 0);
+  EXPECT_LT(Mean(e.centre_mm), 10.0);
 }
 
 Camera TestCamera() { return testing::DepthOnlyRig().cameras[0]; }

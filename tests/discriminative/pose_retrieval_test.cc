@@ -133,26 +133,26 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth
   return {estimated, exact};
 }
 
-// Regression floors at the measured values (estimated palm frame: 86.9 % labelled right, 93.3 %
-// of tips within 10 mm; true palm frame: 92.7 % and 96.1 %). They are BELOW the targets
-// (95 % labelled right and 95 % of tips within 10 mm with the estimated palm frame). Known causes:
-// the palm frame's error (in about a fifth of the frames of fingerwave, pinch and tigergrasp its
-// centre is 20-60 mm off toward the fingers: fingers held together survive the opening and the
-// palm circle is drawn onto them, palm_frame_test), and thumb/index swaps where both databases reach the
-// same point and the wrong thumb's bones stay on or behind the hand's surface, so that the
-// free-space test cannot tell them apart.
+// Regression floors at the measured values (estimated palm frame: 92.2 % labelled right, 95.8 %
+// of tips within 10 mm; true palm frame: 92.7 % and 96.1 %). The tips meet the target
+// (95 % within 10 mm with the estimated palm frame); the labelling is below its 95 %. The palm
+// frame is no longer the cause (it was: 86.9 % and 93.3 % before its centre came from the wrist,
+// palm_frame.h): the true palm frame does barely better. What is left are thumb/index swaps, where
+// both databases reach the same point and the wrong thumb's bones stay on or behind the hand's
+// surface, so that the free-space test cannot tell them apart, and the counting and pinch frames
+// (fingercount 24 of 26, pinch 24 of 30 frames right).
 TEST(PoseRetrievalTest, RenderedSequencesRegressionFloor) {
   const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);
   ASSERT_GT(estimated.frames, 150);
-  EXPECT_GE(estimated.LabelledRight(), 0.86);
-  EXPECT_GE(estimated.TipsClose(), 0.93);
+  EXPECT_GE(estimated.LabelledRight(), 0.92);
+  EXPECT_GE(estimated.TipsClose(), 0.95);
   EXPECT_GE(exact.LabelledRight(), 0.92);
   EXPECT_GE(exact.TipsClose(), 0.96);
 }
 
 // The free-space test on the same frames: without the depth image (the paper's measure) the
-// labelling is right less often. Measured: 83.0 % / 90.8 % (estimated / true palm frame) without,
-// 86.9 % / 92.7 % with.
+// labelling is right less often. Measured: 86.9 % / 90.8 % (estimated / true palm frame) without,
+// 92.2 % / 92.7 % with.
 TEST(PoseRetrievalTest, FreeSpaceTestLabelsMoreFramesRight) {
   const auto [estimated_tips, exact_tips] = ScoreRenderedSequences(/*with_depth=*/false);
   const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);

@@ -49,9 +49,10 @@ inline std::array<bool, kNumFingers> VisibleTips(const Camera& camera, const Ren
   return visible;
 }
 
-// `frames` frames of `motion` (seed `seed`), rendered with default sensor noise.
+// `frames` frames of `motion` (seed `seed`), rendered with default sensor noise (and a forearm
+// unless `forearm` is false).
 inline std::vector<DepthFrame> RenderMotion(const HandModel& model, MotionKind motion, int frames,
-                                            uint64_t seed, int stride = 1) {
+                                            uint64_t seed, int stride = 1, bool forearm = true) {
   MotionOptions mo;
   mo.frames = frames * stride;
   mo.seed = seed;
@@ -59,6 +60,7 @@ inline std::vector<DepthFrame> RenderMotion(const HandModel& model, MotionKind m
   const Rig rig = DepthOnlyRig();
   RenderOptions ro;
   ro.num_threads = 1;
+  ro.forearm = forearm;
   const Renderer renderer(model, rig, ro, seed);
   HandKinematics kin(model);
   std::vector<DepthFrame> out;
