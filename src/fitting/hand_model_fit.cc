@@ -606,9 +606,11 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // tests over their bounds (1.15 and shape 1 from depth, by 0.7 and 1.0 mm on one bone).
 // Likewise the palm centre from the palm points alone, not from the wrist (PalmFrameOptions::
 // centre_from_wrist), which came later. With the wrist the mean bone error from depth fell on
-// four of the seven hands (0.92 0.78 -> 0.54 mm, 1.15 1.47 -> 0.92, shape 1 1.11 -> 0.47,
-// shape 2 1.04 -> 0.55) and rose on three (0.85 1.05 -> 1.13, 1.08 0.79 -> 1.15, shape 3 0.42 ->
-// 0.67), and shape 3's fist settled with the ring finger 7 % short, one bone 3.2 mm over its bound.
+// four of the seven hands (0.92 0.78 -> 0.54 mm, 1.15 1.47 -> 0.92, shape 1 1.11 -> 0.55,
+// shape 2 1.04 -> 0.47) and rose on three (0.85 1.05 -> 1.13, 1.08 0.79 -> 1.15, shape 3 0.42 ->
+// 0.67); the palm bone came within 5 % on shape 1 (-9.4 -> -3.9 %) and left it on shape 2 (-2.1 ->
+// -8.4 %); and shape 3's fist settled with the ring finger 7 % short, one bone 3.2 mm over its
+// bound.
 DiscriminativeOptions FitDiscriminativeOptions(DiscriminativeOptions o) {
   o.retrieval.free_space_weight = 0;
   o.palm.centre_from_wrist = false;
