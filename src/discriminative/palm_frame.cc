@@ -227,7 +227,10 @@ std::optional<double> WristAlongFingerAxis(const std::vector<Eigen::Vector3f>& p
   if (n * o.profile_bin_mm < o.min_profile_mm) return std::nullopt;
   const double forearm = Percentile(std::vector<double>(width.begin() + n / 2, width.end()), 0.5);
   const double threshold = o.wrist_width_ratio * forearm;
+  // The narrowing after the palm: a centre that the fingers pulled past the palm's end starts the
+  // profile on fingers held together, which can be as narrow as the forearm.
   int i = 0;
+  while (i < n && width[i] < threshold) ++i;
   while (i + 2 < n && !(width[i] < threshold && width[i + 1] < threshold && width[i + 2] < threshold)) ++i;
   if (i + 2 >= n) return std::nullopt;
   // Where the width crosses the threshold, between the centres of bins i - 1 and i.

@@ -9,6 +9,8 @@
 #include "discriminative/palm_frame.h"
 #include "handtrack/error.h"
 #include "model/model_io.h"
+#include "synth/hand_shape.h"
+#include "synth/replay.h"
 #include <opencv2/imgproc.hpp>
 #include "synthetic_depth.h"
 
@@ -158,6 +160,40 @@ TEST(PalmFrameTest, WithoutAForearmTheCentreComesFromThePalmPoints) {
   EXPECT_EQ(e.missing, 0);
   EXPECT_EQ(e.from_wrist, 0);
   EXPECT_LT(Mean(e.centre_mm), 10.0);
+}
+
+// The wrist is found by a ratio of widths (PalmFrameOptions::wrist_width_ratio) and the centre
+// placed by the model's own wrist-to-palm distance, so hands of other sizes and proportions
+// (synth --hand-scale, --hand-shape) get their centre as well as the default hand. Measured (mean
+// centre error, abdadd / pinch): scale 0.85 2.6 / 4.3 mm, 1.15 3.3 / 6.8, shapes 1-3 3.0-3.2 /
+// 4.5-5.3. The found wrist lies 2.6-3.7 mm past the model's wrist on every hand (the palm's heel is
+// rounded). Left: one 1.15 pinch frame is 42 mm off. There the palm points' centre lies 64 mm
+// past the palm's, on the fingers held together; the profile then reaches the forearm only
+// briefly, and its far half, which gives the forearm's width, is partly palm. (Before the scan
+// skipped a narrow start, it took those fingers for the wrist: 118 mm.)
+TEST(PalmFrameTest, HandsOfOtherSizes) {
+  struct Hand {
+    const char* name;
+    HandProportions proportions;
+  };
+  std::vector<Hand> hands;
+  for (double scale : {0.85, 1.15}) {
+    HandProportions p;
+    p.global_scale = scale;
+    hands.push_back({scale < 1 ? "scale 0.85" : "scale 1.15", p});
+  }
+  for (uint64_t shape : {1, 2, 3}) hands.push_back({"shape", RandomHandShape(shape)});
+  for (const Hand& hand : hands) {
+    const HandModel model = ApplyProportions(DefaultHandModel(), hand.proportions);
+    for (MotionKind motion : {MotionKind::kAbdAdd, MotionKind::kPinch}) {
+      const PalmErrors e = RunPalm(model, testing::RenderMotion(model, motion, 30, /*seed=*/3, /*stride=*/2));
+      std::printf("%-10s ", hand.name);
+      Print(MotionName(motion).c_str(), e);
+      EXPECT_EQ(e.missing, 0) << hand.name << " " << MotionName(motion);
+      EXPECT_EQ(e.from_wrist, 30) << hand.name << " " << MotionName(motion);
+      EXPECT_LT(Mean(e.centre_mm), 8.0) << hand.name << " " << MotionName(motion);
+    }
+  }
 }
 
 Camera TestCamera() { return testing::DepthOnlyRig().cameras[0]; }
