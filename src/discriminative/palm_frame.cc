@@ -217,11 +217,14 @@ std::optional<double> WristAlongFingerAxis(const std::vector<Eigen::Vector3f>& p
     const int i = static_cast<int>(std::floor(-y.dot(d) / o.profile_bin_mm));
     if (i >= 0 && i < bins) across[i].push_back(x.dot(d));
   }
-  // The profile ends at the first bin without points (the hand's end, or a gap).
+  // The profile ends at the first bin without points (the hand's end, or a gap). Each bin is
+  // sorted once for both percentiles (the ranks Percentile would pick).
   std::vector<double> width;
   for (auto& a : across) {
     if (a.size() < 5) break;
-    width.push_back(Percentile(a, 0.97) - Percentile(a, 0.03));
+    std::sort(a.begin(), a.end());
+    const auto rank = [&](double p) { return a[static_cast<size_t>(p * (a.size() - 1) + 0.5)]; };
+    width.push_back(rank(0.97) - rank(0.03));
   }
   const int n = static_cast<int>(width.size());
   if (n * o.profile_bin_mm < o.min_profile_mm) return std::nullopt;
@@ -361,17 +364,14 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
   f.missed = 0;
 
   // The centre along the finger axis from the wrist, where the profile shows one.
+  PalmFrame out;
   Eigen::Vector3d surface_centre = points_centre;
-  bool from_wrist = false;
   if (options_.centre_from_wrist) {
     if (const auto wrist = WristAlongFingerAxis(segment.points, points_centre, y.cross(n), y, options_)) {
       surface_centre = points_centre + (*wrist + options_.wrist_to_slab_centre_mm) * y;
-      from_wrist = true;
+      out.centre_from_wrist = true;
     }
   }
-
-  PalmFrame out;
-  out.centre_from_wrist = from_wrist;
   out.rotation.col(0) = y.cross(n);
   out.rotation.col(1) = y;
   out.rotation.col(2) = n;

@@ -80,11 +80,12 @@ struct PalmFrameOptions {
   // palm frame), mm: a person's annotated palm centre need not be the slab's centre
   // (hand_model.h, palm_slab_centre). PalmFrameOptionsForModel sets it from the model.
   Eigen::Vector2d centre_offset_mm = Eigen::Vector2d::Zero();
-  // The palm centre along the finger axis from the wrist (WristAlongFingerAxis, palm_frame.cc): the hand's
-  // width across the finger axis, in bins of profile_bin_mm from the palm points' centre toward
-  // the forearm, steps down to the forearm's width at the wrist. Fingers held together are as
-  // wide as the palm and survive the opening, so the palm points alone put the centre 20-55 mm toward the
-  // fingers in fingerwave and pinch frames; the wrist has no such ambiguity. Measured on the
+  // The palm centre along the finger axis from the wrist (WristAlongFingerAxis, palm_frame.cc):
+  // the hand's width across the finger axis, in bins of profile_bin_mm from the palm points'
+  // centre toward the forearm, steps down to the forearm's width at the wrist. Fingers held
+  // together are as wide as the palm and survive the opening, so the palm points alone put the
+  // centre 20-55 mm toward the fingers in fingerwave and pinch frames; the wrist has no such
+  // ambiguity. Measured on the
   // seven motions (default model, seed 3, 30 frames each): mean centre error 3-5 mm, none over
   // 20 mm, against 7-23 mm and 37 of 210 frames over 20 mm from the palm points alone.
   bool centre_from_wrist = true;

@@ -107,12 +107,11 @@ int LostImages(const nlohmann::json& stats) {
 struct LiveSession {
   testing::CliResult result;
   nlohmann::json stats;
-  int attempts = 0;
 };
 LiveSession RunLiveUntilNothingLost(const std::string& serve_args, const std::string& track_args,
                                     const fs::path& rig, const fs::path& stats_json, const fs::path& log) {
   LiveSession session;
-  for (session.attempts = 1; session.attempts <= 3; ++session.attempts) {
+  for (int attempt = 1; attempt <= 3; ++attempt) {
     fs::remove(rig);
     ServeFake server(serve_args + " --rig-out " + rig.string(), log);
     if (!server.WaitFor(rig, 20.0)) {
@@ -124,7 +123,7 @@ LiveSession RunLiveUntilNothingLost(const std::string& serve_args, const std::st
     if (session.result.status != 0) return session;
     session.stats = nlohmann::json::parse(testing::Slurp(stats_json));
     if (LostImages(session.stats) == 0) return session;
-    std::cout << "live run " << session.attempts << " lost " << LostImages(session.stats)
+    std::cout << "live run " << attempt << " lost " << LostImages(session.stats)
               << " images; running it again:\n" << session.result.out;
   }
   ADD_FAILURE() << "three live runs in a row lost images";

@@ -172,26 +172,22 @@ TEST(PalmFrameTest, WithoutAForearmTheCentreComesFromThePalmPoints) {
 // briefly, and its far half, which gives the forearm's width, is partly palm. (Before the scan
 // skipped a narrow start, it took those fingers for the wrist: 118 mm.)
 TEST(PalmFrameTest, HandsOfOtherSizes) {
-  struct Hand {
-    const char* name;
-    HandProportions proportions;
-  };
-  std::vector<Hand> hands;
+  std::vector<std::pair<std::string, HandProportions>> hands;
   for (double scale : {0.85, 1.15}) {
     HandProportions p;
     p.global_scale = scale;
-    hands.push_back({scale < 1 ? "scale 0.85" : "scale 1.15", p});
+    hands.emplace_back(scale < 1 ? "scale 0.85" : "scale 1.15", p);
   }
-  for (uint64_t shape : {1, 2, 3}) hands.push_back({"shape", RandomHandShape(shape)});
-  for (const Hand& hand : hands) {
-    const HandModel model = ApplyProportions(DefaultHandModel(), hand.proportions);
+  for (uint64_t shape : {1, 2, 3}) hands.emplace_back("shape " + std::to_string(shape), RandomHandShape(shape));
+  for (const auto& [name, proportions] : hands) {
+    const HandModel model = ApplyProportions(DefaultHandModel(), proportions);
     for (MotionKind motion : {MotionKind::kAbdAdd, MotionKind::kPinch}) {
       const PalmErrors e = RunPalm(model, testing::RenderMotion(model, motion, 30, /*seed=*/3, /*stride=*/2));
-      std::printf("%-10s ", hand.name);
-      Print(MotionName(motion).c_str(), e);
-      EXPECT_EQ(e.missing, 0) << hand.name << " " << MotionName(motion);
-      EXPECT_EQ(e.from_wrist, 30) << hand.name << " " << MotionName(motion);
-      EXPECT_LT(Mean(e.centre_mm), 8.0) << hand.name << " " << MotionName(motion);
+      const std::string label = name + " " + MotionName(motion);
+      Print(label.c_str(), e);
+      EXPECT_EQ(e.missing, 0) << label;
+      EXPECT_EQ(e.from_wrist, 30) << label;
+      EXPECT_LT(Mean(e.centre_mm), 8.0) << label;
     }
   }
 }
