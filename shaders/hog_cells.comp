@@ -4,7 +4,7 @@
 // BlockHistogram in src/discriminative/hog_cpu.cc (same formulas, same summation order); the host
 // side is src/discriminative/hog_vulkan.cc.
 //   gradient  centred differences, BORDER_REFLECT_101; magnitude; OpenCV's polynomial atan;
-//             unsigned orientation voted into the two nearest bins
+//             orientation (unsigned or signed) voted into the two nearest bins
 //   votes     each pixel of the 2x2-cell block into each cell with the host's Gaussian x tent
 //             weight (BlockPixelWeights)
 layout(local_size_x_id = 0) in;
@@ -22,6 +22,7 @@ layout(push_constant) uniform Push {
   uint groups_x;
   uint cell_size;
   uint bins;
+  float bins_per_radian;  // HogParams::BinsPerRadian: unsigned or signed orientation
 } push;
 
 const uint kMaxLength = 64u;  // 2x2 cells x 16 bins
@@ -63,7 +64,7 @@ void main() {
   const uint local_id = id - levels[base + 5u];
   const int x0 = int((local_id % blocks_x) * push.cell_size), y0 = int((local_id / blocks_x) * push.cell_size);
   const uint b = 2u * push.cell_size, bins = push.bins, length = 4u * bins;
-  const float angle_scale = float(bins) / 3.14159265358979;
+  const float angle_scale = push.bins_per_radian;
   const float deg_to_rad = 3.14159265358979 / 180.0;
 
   float acc[kMaxLength];

@@ -2,7 +2,7 @@
 // Sliding-window linear-SVM scores on normalised HOG blocks, every window of every pyramid level
 // (Sridhar et al., ICCV 2013, Section 5.3): one invocation per window,
 // score = bias + sum over the window's blocks (descriptor order: block x outer, y inner) of w . h.
-// Mirrors CpuHogScorer::WindowScore in src/discriminative/hog_cpu.cc.
+// Mirrors CpuHogScorer::WindowScores in src/discriminative/hog_cpu.cc (same order of summation).
 layout(local_size_x_id = 0) in;
 
 // Per level, 10 uints: width, height, image offset, blocks_x, blocks_y, first block, windows_x,

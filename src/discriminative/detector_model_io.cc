@@ -35,8 +35,8 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
   const cv::FileNode root = fs.root();
   const std::string& w = source;
   const int version = yaml::ReadInt(root, "format_version", w);
-  if (version != kDetectorModelFormatVersion) {
-    throw Error(w + ": format_version " + std::to_string(version) + " is not supported (expected " +
+  if (version < 1 || version > kDetectorModelFormatVersion) {
+    throw Error(w + ": format_version " + std::to_string(version) + " is not supported (expected 1 to " +
                 std::to_string(kDetectorModelFormatVersion) + "); retrain with handtrack train-detector");
   }
   DetectorModel m;
@@ -53,6 +53,12 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
   m.hog.block_stride = yaml::ReadInt(root, "block_stride", w);
   m.hog.bins = yaml::ReadInt(root, "bins", w);
   m.hog.l2hys_threshold = static_cast<float>(yaml::ReadDouble(root, "l2hys_threshold", w));
+  // Version 1 knew unsigned gradients only.
+  if (version >= 2) {
+    const int signed_gradient = yaml::ReadInt(root, "signed_gradient", w);
+    if (signed_gradient != 0 && signed_gradient != 1) throw Error(w + ": signed_gradient must be 0 or 1");
+    m.hog.signed_gradient = signed_gradient == 1;
+  }
   CheckHogParams(m.hog, w);
   m.window_mm = yaml::ReadDouble(root, "window_mm", w);
   m.depth_range_mm = yaml::ReadDouble(root, "depth_range_mm", w);
@@ -94,7 +100,8 @@ void SaveDetectorModel(const DetectorModel& m, const std::string& path) {
   fs << "trained_with" << m.trained_with;
   fs << "window_size" << m.hog.window_size << "cell_size" << m.hog.cell_size << "block_size"
      << m.hog.block_size << "block_stride" << m.hog.block_stride << "bins" << m.hog.bins
-     << "l2hys_threshold" << static_cast<double>(m.hog.l2hys_threshold);
+     << "l2hys_threshold" << static_cast<double>(m.hog.l2hys_threshold) << "signed_gradient"
+     << (m.hog.signed_gradient ? 1 : 0);
   fs << "window_mm" << m.window_mm << "depth_range_mm" << m.depth_range_mm << "tip_depth_offset_mm"
      << m.tip_depth_offset_mm << "threshold" << static_cast<double>(m.threshold);
   fs << "scale_factors" << m.scale_factors;

@@ -61,11 +61,12 @@ struct DetectorModel {
   std::string source;                      // file it was read from, for messages
 };
 
-// The on-disk format version SaveDetectorModel writes and LoadDetectorModel accepts.
-inline constexpr int kDetectorModelFormatVersion = 1;
+// The on-disk format version SaveDetectorModel writes. LoadDetectorModel accepts it and every
+// earlier one: version 2 added signed_gradient (version 1 files are unsigned).
+inline constexpr int kDetectorModelFormatVersion = 2;
 
 // Reads a model file (YAML). Throws handtrack::Error naming the file: missing, not YAML or
-// truncated, wrong format version, a window size other than 32x32 (the paper's), a wrong number
+// truncated, an unknown format version, a window size other than 32x32 (the paper's), a wrong number
 // of SVM weights for its HOG parameters, non-finite numbers.
 DetectorModel LoadDetectorModel(const std::string& path);
 DetectorModel ParseDetectorModel(const std::string& yaml, const std::string& source);

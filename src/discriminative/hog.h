@@ -9,7 +9,8 @@
 // and a baseline in bench/hog_bench.cc:
 //   gradient     centred [-1, 0, 1] differences, the image border reflected (BORDER_REFLECT_101);
 //                magnitude sqrt(dx^2 + dy^2); orientation from OpenCV's polynomial atan
-//                (cv::fastAtan2, reproduced in FastAtanDegrees), unsigned (0..180 degrees)
+//                (cv::fastAtan2, reproduced in FastAtanDegrees), unsigned (0..180 degrees) or
+//                signed (0..360, HogParams::signed_gradient; OpenCV's signedGradient)
 //   binning      each pixel votes into the two nearest of `bins` orientation bins (linear in angle)
 //   block        2x2 cells; a pixel votes into the cells of its block with bilinear (tent) weights
 //                centred on the cells, times a Gaussian of sigma = block_size / 4 centred on the
@@ -19,11 +20,9 @@
 //                (n = block length; OpenCV's epsilons)
 //   descriptor   the window's blocks in column-major order (x outer, y inner), each block's cells
 //                column-major too, then the bins: OpenCV's layout, so SVM weights apply to both.
-// Why these parameters: a fingertip seen in a 32x32 window (see fingertip_detector.h for the
-// scale) is about 13 px wide; 8x8 cells resolve the tip's rounded outline with a cell across the
-// finger's width, 16x16 blocks with stride 8 (3x3 blocks per window, 324 numbers) are Dalal and
-// Triggs' best setting for a 64x128 person and give each cell four normalisation contexts; 9
-// unsigned bins: a depth silhouette's edge has the same shape whichever side is nearer.
+// The defaults are Dalal and Triggs' (8x8 cells, 16x16 blocks with stride 8, 9 unsigned bins),
+// their best setting for a 64x128 person; a detector model file names the parameters it was
+// trained with.
 
 #include <memory>
 #include <opencv2/core.hpp>
@@ -51,12 +50,20 @@ struct HogParams {
   int block_stride = 8;          // pixels between blocks = between windows; = cell_size
   int bins = 9;                  // unsigned orientation bins over 0..180 degrees (<= 16)
   float l2hys_threshold = 0.2f;  // L2-Hys clipping (Dalal and Triggs; OpenCV's default)
+  // Orientation over 0..360 degrees instead of 0..180: tells an edge whose bright side is on the
+  // left from one whose bright side is on the right (Dalal and Triggs found it no help for
+  // people, whose clothes may be lighter or darker than the background).
+  bool signed_gradient = false;
 
   int CellsPerBlock() const { return block_size / cell_size; }                       // per side
   int BlockLength() const { return CellsPerBlock() * CellsPerBlock() * bins; }       // 36
   int BlocksPerWindow() const { return (window_size - block_size) / block_stride + 1; }  // per side
   int DescriptorLength() const { return BlocksPerWindow() * BlocksPerWindow() * BlockLength(); }
   float WinSigma() const { return block_size * 0.25f; }  // OpenCV: (block w + block h) / 8
+  // Bins per radian of the gradient's angle in [0, 2 pi): bins / pi folds the signed angle onto
+  // 0..180 degrees when the bin index wraps (OpenCV's computeGradient).
+  float BinsPerRadian() const { return static_cast<float>(bins / (signed_gradient ? 2 * kPi : kPi)); }
+  static constexpr double kPi = 3.14159265358979323846;
 };
 
 // Throws handtrack::Error("<where>: ...") for parameters outside what is supported.

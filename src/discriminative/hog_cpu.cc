@@ -3,6 +3,7 @@
 // The summation orders here are the ones the shaders use (hog_cells.comp, hog_normalise.comp,
 // hog_svm.comp), so the two agree to float rounding.
 #include <algorithm>
+#include <Eigen/Core>
 #include <cmath>
 #include <opencv2/objdetect.hpp>
 
@@ -31,7 +32,7 @@ cv::HOGDescriptor MakeOpenCvHogDescriptor(const HogParams& p) {
                            cv::Size(p.block_stride, p.block_stride), cv::Size(p.cell_size, p.cell_size),
                            p.bins, /*derivAperture=*/1, /*winSigma=*/-1, cv::HOGDescriptor::L2Hys,
                            p.l2hys_threshold, /*gammaCorrection=*/false,
-                           cv::HOGDescriptor::DEFAULT_NLEVELS, /*signedGradient=*/false);
+                           cv::HOGDescriptor::DEFAULT_NLEVELS, p.signed_gradient);
 }
 
 float FastAtanDegrees(float y, float x) {
@@ -42,17 +43,13 @@ float FastAtanDegrees(float y, float x) {
   constexpr float kP5 = 0.1555786518463281f * 57.29577951308232f;
   constexpr float kP7 = -0.04432655554792128f * 57.29577951308232f;
   constexpr float kEps = 2.2204460492503131e-16f;  // (float)DBL_EPSILON, as OpenCV
+  // Written without branches (the same arithmetic as OpenCV's) so that loops over pixels vectorise.
   const float ax = std::fabs(x), ay = std::fabs(y);
-  float a;
-  if (ax >= ay) {
-    const float c = ay / (ax + kEps), c2 = c * c;
-    a = (((kP7 * c2 + kP5) * c2 + kP3) * c2 + kP1) * c;
-  } else {
-    const float c = ax / (ay + kEps), c2 = c * c;
-    a = 90.f - (((kP7 * c2 + kP5) * c2 + kP3) * c2 + kP1) * c;
-  }
-  if (x < 0) a = 180.f - a;
-  if (y < 0) a = 360.f - a;
+  const float c = std::min(ax, ay) / (std::max(ax, ay) + kEps), c2 = c * c;
+  float a = (((kP7 * c2 + kP5) * c2 + kP3) * c2 + kP1) * c;
+  a = ax >= ay ? a : 90.f - a;
+  a = x < 0 ? 180.f - a : a;
+  a = y < 0 ? 360.f - a : a;
   return a;
 }
 
@@ -144,31 +141,44 @@ class CpuHogScorer final : public HogScorer {
   Backend backend() const override { return Backend::kCpu; }
 
  private:
-  // Per pixel: the two bins and their magnitude-weighted votes (OpenCV's computeGradient).
+  // Per pixel: the two bins and their magnitude-weighted votes (OpenCV's computeGradient). A row
+  // at a time: its differences, then magnitudes and angles, then bins, each loop free of
+  // branches and border tests so that it vectorises.
   void Gradients(const cv::Mat& img) {
     const int w = img.cols, h = img.rows;
     votes_.resize(static_cast<size_t>(w) * h * 2);
     bins_.resize(static_cast<size_t>(w) * h * 2);
-    const float angle_scale = static_cast<float>(p_.bins / CV_PI);
+    dx_.resize(static_cast<size_t>(w));
+    dy_.resize(static_cast<size_t>(w));
+    const float angle_scale = p_.BinsPerRadian();
     const float deg_to_rad = static_cast<float>(CV_PI / 180);
+    const int bins = p_.bins;
     for (int y = 0; y < h; ++y) {
       const float* row = img.ptr<float>(y);
       const float* prev = img.ptr<float>(ReflectIndex(y - 1, h));
       const float* next = img.ptr<float>(ReflectIndex(y + 1, h));
+      float* dx = dx_.data();
+      float* dy = dy_.data();
+      for (int x = 1; x + 1 < w; ++x) dx[x] = row[x + 1] - row[x - 1];
+      for (int x : {0, w - 1}) dx[x] = row[ReflectIndex(x + 1, w)] - row[ReflectIndex(x - 1, w)];
+      for (int x = 0; x < w; ++x) dy[x] = next[x] - prev[x];
+      float* votes = &votes_[static_cast<size_t>(y) * w * 2];
+      uint8_t* bin = &bins_[static_cast<size_t>(y) * w * 2];
       for (int x = 0; x < w; ++x) {
-        const float dx = row[ReflectIndex(x + 1, w)] - row[ReflectIndex(x - 1, w)];
-        const float dy = next[x] - prev[x];
-        const float mag = std::sqrt(dx * dx + dy * dy);
-        float angle = FastAtanDegrees(dy, dx) * deg_to_rad * angle_scale - 0.5f;
-        int hidx = static_cast<int>(std::floor(angle));
-        angle -= static_cast<float>(hidx);
-        if (hidx < 0) hidx += p_.bins;
-        else if (hidx >= p_.bins) hidx -= p_.bins;
-        const size_t o = (static_cast<size_t>(y) * w + x) * 2;
-        votes_[o] = mag * (1.f - angle);
-        votes_[o + 1] = mag * angle;
-        bins_[o] = static_cast<uint8_t>(hidx);
-        bins_[o + 1] = static_cast<uint8_t>(hidx + 1 < p_.bins ? hidx + 1 : 0);
+        const float mag = std::sqrt(dx[x] * dx[x] + dy[x] * dy[x]);
+        float angle = FastAtanDegrees(dy[x], dx[x]) * deg_to_rad * angle_scale - 0.5f;
+        const float hf = std::floor(angle);
+        angle -= hf;
+        votes[2 * x] = mag * (1.f - angle);
+        votes[2 * x + 1] = mag * angle;
+        dx[x] = hf;  // the lower bin, before wrapping
+      }
+      for (int x = 0; x < w; ++x) {
+        int hidx = static_cast<int>(dx[x]);
+        hidx += hidx < 0 ? bins : 0;
+        hidx -= hidx >= bins ? bins : 0;
+        bin[2 * x] = static_cast<uint8_t>(hidx);
+        bin[2 * x + 1] = static_cast<uint8_t>(hidx + 1 < bins ? hidx + 1 : 0);
       }
     }
   }
@@ -224,31 +234,52 @@ class CpuHogScorer final : public HogScorer {
     const int wx = r->blocks_x - nb + 1, wy = r->blocks_y - nb + 1;
     if (wx <= 0 || wy <= 0) return;
     r->scores.create(wy, wx, CV_32FC1);
-    for (int y = 0; y < wy; ++y) {
-      for (int x = 0; x < wx; ++x) r->scores.at<float>(y, x) = WindowScore(*r, svm, x, y);
-    }
+    WindowScores(*r, svm, &r->scores);
   }
 
-  // bias + w . d, blocks in descriptor order, each block's 36 products summed in order.
-  float WindowScore(const HogLevelResult& r, const LinearSvm& svm, int wx, int wy) const {
+  // Every window's bias + w . d: the window's blocks in descriptor order, each block's products
+  // summed over its bins in order, then added to the score (the shader's order, hog_svm.comp).
+  // The blocks are read bin by bin (planes_), so that the loop runs along a row of windows and
+  // vectorises without changing any window's order of summation.
+  void WindowScores(const HogLevelResult& r, const LinearSvm& svm, cv::Mat* scores) {
     const int len = p_.BlockLength(), nb = p_.BlocksPerWindow();
-    float score = svm.bias;
-    for (int bx = 0; bx < nb; ++bx) {
-      for (int by = 0; by < nb; ++by) {
-        const float* h = &r.blocks[(static_cast<size_t>(wy + by) * r.blocks_x + (wx + bx)) * len];
-        const float* w = &svm.weights[static_cast<size_t>(bx * nb + by) * len];
-        float s = 0.f;
-        for (int i = 0; i < len; ++i) s += w[i] * h[i];
-        score += s;
+    const int bxs = r.blocks_x, bys = r.blocks_y, wx = scores->cols;
+    planes_.resize(r.blocks.size());
+    for (int by = 0; by < bys; ++by) {
+      for (int bx = 0; bx < bxs; ++bx) {
+        const float* h = &r.blocks[(static_cast<size_t>(by) * bxs + bx) * len];
+        for (int i = 0; i < len; ++i) planes_[(static_cast<size_t>(i) * bys + by) * bxs + bx] = h[i];
       }
     }
-    return score;
+    // A tile of windows keeps its block sums in registers; the last tile reads up to kTile
+    // floats past its row (the padding), into sums it drops.
+    constexpr int kTile = 16;
+    planes_.resize(r.blocks.size() + kTile, 0.f);
+    for (int y = 0; y < scores->rows; ++y) {
+      float* out = scores->ptr<float>(y);
+      std::fill(out, out + wx, svm.bias);
+      for (int bx = 0; bx < nb; ++bx) {
+        for (int by = 0; by < nb; ++by) {
+          const float* w = &svm.weights[static_cast<size_t>(bx * nb + by) * len];
+          for (int x0 = 0; x0 < wx; x0 += kTile) {
+            Eigen::Array<float, kTile, 1> sum = Eigen::Array<float, kTile, 1>::Zero();
+            for (int i = 0; i < len; ++i) {
+              const float* h = &planes_[(static_cast<size_t>(i) * bys + (y + by)) * bxs + bx + x0];
+              sum += w[i] * Eigen::Map<const Eigen::Array<float, kTile, 1>>(h);
+            }
+            for (int k = 0; k < std::min(kTile, wx - x0); ++k) out[x0 + k] += sum[k];
+          }
+        }
+      }
+    }
   }
 
   HogParams p_;
   std::vector<float> weights_;
   std::vector<float> votes_;
   std::vector<uint8_t> bins_;
+  std::vector<float> dx_, dy_;  // one row's differences (Gradients)
+  std::vector<float> planes_;
 };
 
 }  // namespace

@@ -26,6 +26,7 @@ constexpr uint32_t kLevelWords = 10;
 
 struct CellsPush {
   uint32_t level_count, total_blocks, groups_x, cell_size, bins;
+  float bins_per_radian;
 };
 struct NormalisePush {
   uint32_t total_blocks, groups_x, block_length;
@@ -163,7 +164,7 @@ class VulkanHogScorer final : public HogScorer {
     sequence_.Begin();
     uint32_t gx = GroupsX(total_blocks_);
     const CellsPush cells{level_count, total_blocks_, gx, static_cast<uint32_t>(p_.cell_size),
-                          static_cast<uint32_t>(p_.bins)};
+                          static_cast<uint32_t>(p_.bins), p_.BinsPerRadian()};
     Dispatch(cells_, total_blocks_, gx, &cells, sizeof(cells));
     sequence_.Barrier();
     const NormalisePush norm{total_blocks_, gx, static_cast<uint32_t>(len), p_.l2hys_threshold};

@@ -8,6 +8,8 @@
 #include <opencv2/objdetect.hpp>
 #include <cstdio>
 #include <random>
+#include <string>
+#include <vector>
 
 #include "gpu/vulkan_test_env.h"
 #include "handtrack/error.h"
@@ -38,6 +40,31 @@ cv::Mat ToFloat(const cv::Mat& img) {
   return f;
 }
 
+// The parameter sets every HOG test runs over: Dalal and Triggs' defaults, the fingertip
+// detector's (4x4 cells, 12 signed bins), and others that vary the cell size, the bin count, the
+// sign and the window.
+struct NamedHogParams {
+  std::string name;
+  HogParams params;
+};
+std::vector<NamedHogParams> ParameterSets() {
+  auto make = [](int cell, int bins, bool signed_gradient, int window) {
+    HogParams p;
+    p.cell_size = p.block_stride = cell;
+    p.block_size = 2 * cell;
+    p.bins = bins;
+    p.signed_gradient = signed_gradient;
+    p.window_size = window;
+    return p;
+  };
+  return {{"cells 8, 9 unsigned bins", HogParams()},
+          {"cells 4, 12 signed bins", make(4, 12, true, 32)},
+          {"cells 4, 9 unsigned bins", make(4, 9, false, 32)},
+          {"cells 8, 16 signed bins", make(8, 16, true, 32)},
+          {"cells 6, 7 signed bins, 36x36 windows", make(6, 7, true, 36)},
+          {"cells 2, 4 signed bins", make(2, 4, true, 32)}};
+}
+
 LinearSvm RandomSvm(const HogParams& p, std::mt19937& rng) {
   std::normal_distribution<float> n(0.f, 0.3f);
   LinearSvm svm;
@@ -55,8 +82,7 @@ double MaxAbsDiff(const std::vector<float>& a, const std::vector<float>& b) {
 
 // Peer check: on identical windows, the project's features equal cv::HOGDescriptor's with the
 // same parameters (Gaussian block weighting and trilinear interpolation included) to 1e-4.
-TEST(HogPeerCheck, FeaturesEqualOpenCvHogDescriptor) {
-  const HogParams p;
+void ExpectFeaturesEqualOpenCv(const HogParams& p) {
   cv::HOGDescriptor cv_hog = MakeOpenCvHogDescriptor(p);
   ASSERT_EQ(static_cast<int>(cv_hog.getDescriptorSize()), p.DescriptorLength());
   auto scorer = MakeCpuHogScorer(p);
@@ -64,6 +90,7 @@ TEST(HogPeerCheck, FeaturesEqualOpenCvHogDescriptor) {
   double worst = 0, energy = 0;
   int windows = 0;
   for (const cv::Size size : {cv::Size(32, 32), cv::Size(57, 41), cv::Size(96, 80), cv::Size(160, 120)}) {
+    if (size.width < p.window_size || size.height < p.window_size) continue;
     for (int rep = 0; rep < 3; ++rep) {
       const cv::Mat img = RandomImage(size.width, size.height, rng);
       std::vector<HogLevelResult> out;
@@ -87,10 +114,16 @@ TEST(HogPeerCheck, FeaturesEqualOpenCvHogDescriptor) {
       }
     }
   }
-  RecordProperty("max_abs_diff", std::to_string(worst));
   std::printf("peer check: max |ours - cv::HOGDescriptor| = %.3g over %d windows\n", worst, windows);
   EXPECT_LE(worst, 1e-4) << "over " << windows << " windows";
   EXPECT_GT(energy / windows, 1.0);  // the windows have real structure (each block has norm ~1)
+}
+
+TEST(HogPeerCheck, FeaturesEqualOpenCvHogDescriptor) {
+  for (const NamedHogParams& set : ParameterSets()) {
+    SCOPED_TRACE(set.name);
+    ExpectFeaturesEqualOpenCv(set.params);
+  }
 }
 
 // A vertical step: every gradient is horizontal (0 degrees), which lies half-way between the
@@ -113,21 +146,63 @@ TEST(Hog, VerticalStepVotesHalfIntoFirstAndLastBin) {
   EXPECT_NEAR(out[0].scores.at<float>(0, 0), 0.f, 0.f);
 }
 
+// Signed orientation: a step up from left to right points at 0 degrees, a step down at 180. With
+// 12 signed bins (centred at 15, 45, ... 345 degrees) the first votes half into bins 11 and 0,
+// the second half into bins 5 and 6, with the same magnitudes; unsigned, both fold onto 0.
+TEST(Hog, SignedGradientTellsAStepUpFromAStepDown) {
+  HogParams p;
+  p.bins = 12;
+  p.signed_gradient = true;
+  auto first_block = [](const HogParams& params, float left, float right) {
+    cv::Mat img(32, 32, CV_32FC1, cv::Scalar(left));
+    img(cv::Rect(12, 0, 20, 32)).setTo(right);
+    std::vector<HogLevelResult> out;
+    LinearSvm svm;
+    svm.weights.assign(params.DescriptorLength(), 0.f);
+    MakeCpuHogScorer(params)->Score({img}, svm, &out);
+    return std::vector<float>(out[0].blocks.begin(), out[0].blocks.begin() + params.BlockLength());
+  };
+  const std::vector<float> up = first_block(p, 0.f, 100.f), down = first_block(p, 100.f, 0.f);
+  for (int c = 0; c < 4; ++c) {
+    for (int b = 0; b < p.bins; ++b) {
+      const bool voted_up = b == 0 || b == 11, voted_down = b == 5 || b == 6;
+      if (!voted_up) {
+        EXPECT_EQ(up[c * p.bins + b], 0.f) << c << " " << b;
+      }
+      if (!voted_down) {
+        EXPECT_EQ(down[c * p.bins + b], 0.f) << c << " " << b;
+      }
+      // The step down is the step up turned by half a turn: bins shifted by 6.
+      EXPECT_NEAR(down[c * p.bins + (b + 6) % 12], up[c * p.bins + b], 1e-6) << c << " " << b;
+    }
+  }
+  EXPECT_GT(up[2 * p.bins], 0.1f);
+  p.signed_gradient = false;
+  EXPECT_EQ(first_block(p, 0.f, 100.f), first_block(p, 100.f, 0.f));
+}
+
+// Score maps against each window's descriptor dotted with the weights in double, on levels a few
+// windows wide and on ones whose rows are longer than the scorer's tiles of 16 windows.
 TEST(Hog, SvmScoreIsTheDotProductWithTheWindowDescriptor) {
-  const HogParams p;
   std::mt19937 rng(11);
-  const cv::Mat img = ToFloat(RandomImage(75, 61, rng));
-  const LinearSvm svm = RandomSvm(p, rng);
-  std::vector<HogLevelResult> out;
-  MakeCpuHogScorer(p)->Score({img}, svm, &out);
-  ASSERT_EQ(out[0].scores.cols, 6);
-  ASSERT_EQ(out[0].scores.rows, 4);
-  for (int y = 0; y < out[0].scores.rows; ++y) {
-    for (int x = 0; x < out[0].scores.cols; ++x) {
-      const std::vector<float> d = WindowDescriptor(out[0], p, x, y);
-      double s = svm.bias;
-      for (size_t i = 0; i < d.size(); ++i) s += double(d[i]) * svm.weights[i];
-      EXPECT_NEAR(out[0].scores.at<float>(y, x), s, 1e-4);
+  for (const NamedHogParams& set : ParameterSets()) {
+    SCOPED_TRACE(set.name);
+    const HogParams& p = set.params;
+    for (const cv::Size size : {cv::Size(75, 61), cv::Size(157, 47)}) {
+      const cv::Mat img = ToFloat(RandomImage(size.width, size.height, rng));
+      const LinearSvm svm = RandomSvm(p, rng);
+      std::vector<HogLevelResult> out;
+      MakeCpuHogScorer(p)->Score({img}, svm, &out);
+      ASSERT_EQ(out[0].scores.cols, (size.width - p.window_size) / p.block_stride + 1);
+      ASSERT_EQ(out[0].scores.rows, (size.height - p.window_size) / p.block_stride + 1);
+      for (int y = 0; y < out[0].scores.rows; ++y) {
+        for (int x = 0; x < out[0].scores.cols; ++x) {
+          const std::vector<float> d = WindowDescriptor(out[0], p, x, y);
+          double s = svm.bias;
+          for (size_t i = 0; i < d.size(); ++i) s += double(d[i]) * svm.weights[i];
+          ASSERT_NEAR(out[0].scores.at<float>(y, x), s, 1e-4) << x << " " << y;
+        }
+      }
     }
   }
 }
@@ -164,8 +239,7 @@ class VulkanHogTest : public testing::VulkanTest {};
 
 // CPU-vs-GPU regression: features and score maps within 1e-4 of the CPU reference over many
 // images, sizes (tiny ones, ones without a window, ones of many workgroups) and pyramid levels.
-void CompareCpuAndGpu(gpu::Context& ctx, int repeats) {
-  const HogParams p;
+void CompareCpuAndGpu(gpu::Context& ctx, const HogParams& p, int repeats) {
   auto cpu = MakeCpuHogScorer(p);
   auto gpu = MakeVulkanHogScorer(ctx, p);
   std::mt19937 rng(17);
@@ -194,8 +268,6 @@ void CompareCpuAndGpu(gpu::Context& ctx, int repeats) {
       }
     }
   }
-  ::testing::Test::RecordProperty("max_feature_diff", std::to_string(worst_blocks));
-  ::testing::Test::RecordProperty("max_score_diff", std::to_string(worst_scores));
   std::printf("CPU vs Vulkan: max feature diff %.3g, max score diff %.3g\n", worst_blocks, worst_scores);
   EXPECT_LE(worst_blocks, 1e-4);
   EXPECT_LE(worst_scores, 1e-4);
@@ -203,12 +275,15 @@ void CompareCpuAndGpu(gpu::Context& ctx, int repeats) {
 
 TEST_F(VulkanHogTest, MatchesCpu) {
   HANDTRACK_VULKAN_CONTEXT(ctx, false);
-  CompareCpuAndGpu(*ctx, 2);
+  for (const NamedHogParams& set : ParameterSets()) {
+    SCOPED_TRACE(set.name);
+    CompareCpuAndGpu(*ctx, set.params, set.name == ParameterSets()[0].name ? 2 : 1);
+  }
 }
 
 TEST_F(VulkanHogTest, MatchesCpuThroughStagingBuffers) {
   HANDTRACK_VULKAN_CONTEXT(ctx, true);
-  CompareCpuAndGpu(*ctx, 1);
+  CompareCpuAndGpu(*ctx, ParameterSets()[1].params, 1);
 }
 
 TEST_F(VulkanHogTest, IsDeterministic) {
