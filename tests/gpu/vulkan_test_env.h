@@ -19,7 +19,7 @@ class VulkanTest : public ::testing::Test {
  protected:
   static gpu::Context* SharedContext(bool force_staging = false) {
     static std::string error[2];
-    static std::unique_ptr<gpu::Context> contexts[2];
+    std::unique_ptr<gpu::Context>* contexts = SharedContexts();
     const int k = force_staging ? 1 : 0;
     if (!contexts[k] && error[k].empty()) {
       gpu::ContextOptions options = gpu::ContextOptions::FromEnvironment();
@@ -35,6 +35,21 @@ class VulkanTest : public ::testing::Test {
     return contexts[k].get();
   }
 
+  // The shared contexts, one per staging mode. SharedContextRelease (below) releases them when
+  // the tests are done, before the exit handlers run: destroyed among those, the second of two
+  // contexts crashed inside the validation layer (a test program that used both modes exited
+  // with SIGSEGV after all its tests had passed).
+  static std::unique_ptr<gpu::Context>* SharedContexts() {
+    static std::unique_ptr<gpu::Context> contexts[2];
+    return contexts;
+  }
+
+ public:
+  static void ReleaseSharedContexts() {
+    for (int k = 1; k >= 0; --k) SharedContexts()[k].reset();
+  }
+
+ protected:
   static std::string& last_error() {
     static std::string e;
     return e;
@@ -64,6 +79,15 @@ class VulkanTest : public ::testing::Test {
  private:
   std::vector<gpu::Context*> used_;
 };
+
+// Releases the shared contexts at the end of RUN_ALL_TESTS (gtest calls an environment's TearDown
+// there, before main returns), registered once per test program by the inline variable below.
+class SharedContextRelease : public ::testing::Environment {
+ public:
+  void TearDown() override { VulkanTest::ReleaseSharedContexts(); }
+};
+inline ::testing::Environment* const kSharedContextRelease =
+    ::testing::AddGlobalTestEnvironment(new SharedContextRelease);
 
 }  // namespace handtrack::testing
 
