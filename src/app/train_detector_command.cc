@@ -6,9 +6,11 @@
 #include <memory>
 #include <sstream>
 #include <string>
+#include <vector>
 
 #include "app/commands.h"
 #include "discriminative/detector_training.h"
+#include "discriminative/hog.h"
 #include "handtrack/error.h"
 #include "model/model_io.h"
 #include "rig/rig.h"
@@ -21,7 +23,26 @@ struct TrainDetectorOptions {
   uint64_t seed = 1;
   int frames = DetectorTrainingOptions().frames;
   int test_frames = 70;
+  int cell_size = DetectorTrainingOptions().hog.cell_size;
+  int bins = DetectorTrainingOptions().hog.bins;
+  bool unsigned_gradient = !DetectorTrainingOptions().hog.signed_gradient;
+  std::vector<double> scales = DetectorTrainingOptions().scale_factors;
 };
+
+// The command line that reproduces a model: the flags that differ from their defaults.
+std::string TrainedWith(const TrainDetectorOptions& o) {
+  const TrainDetectorOptions d;
+  std::ostringstream cmd;
+  cmd << "handtrack train-detector --out FILE --seed " << o.seed << " --frames " << o.frames;
+  if (o.cell_size != d.cell_size) cmd << " --cell-size " << o.cell_size;
+  if (o.bins != d.bins) cmd << " --bins " << o.bins;
+  if (o.unsigned_gradient != d.unsigned_gradient) cmd << " --unsigned-gradient";
+  if (o.scales != d.scales) {
+    cmd << " --scales";
+    for (double s : o.scales) cmd << " " << s;
+  }
+  return cmd.str();
+}
 
 int RunTrainDetector(const TrainDetectorOptions& o) {
   if (o.frames < 1) throw Error("--frames: must be >= 1");
@@ -34,12 +55,19 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   DetectorTrainingOptions t;
   t.seed = o.seed;
   t.frames = o.frames;
-  t.validation_frames = std::max(7, o.frames / 4);  // 70 for the default 280
+  t.validation_frames = std::max(7, o.frames / 4);  // 140 for the default 560
+  t.hog.cell_size = t.hog.block_stride = o.cell_size;
+  t.hog.block_size = 2 * o.cell_size;
+  t.hog.bins = o.bins;
+  t.hog.signed_gradient = !o.unsigned_gradient;
+  CheckHogParams(t.hog, "--cell-size / --bins");
+  t.scale_factors = o.scales;
+  for (double s : o.scales) {
+    if (!(s > 0.1 && s < 10)) throw Error("--scales: each factor must be in (0.1, 10)");
+  }
   DetectorTrainingReport report;
   DetectorModel model = TrainDetector(t, &report, [](const std::string& s) { std::fprintf(stderr, "%s\n", s.c_str()); });
-  std::ostringstream cmd;
-  cmd << "handtrack train-detector --out FILE --seed " << o.seed << " --frames " << o.frames;
-  model.trained_with = cmd.str();
+  model.trained_with = TrainedWith(o);
   SaveDetectorModel(model, o.out);
   std::printf("trained in %.1f s: %d positives, %d random and %d hard negatives (4 rotations each); "
               "threshold %.4f (validation window recall %.3f); wrote %s\n",
@@ -90,6 +118,15 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
       ->capture_default_str();
   cmd->add_option("--test-frames", o->test_frames, "Held-out frames to evaluate on (0 = none)")
       ->capture_default_str();
+  cmd->add_option("--cell-size", o->cell_size,
+                  "HOG cell size in pixels (blocks of 2x2 cells, stride one cell; the 32 px window a multiple of it)")
+      ->capture_default_str();
+  cmd->add_option("--bins", o->bins, "HOG orientation bins (2-16)")->capture_default_str();
+  cmd->add_flag("--unsigned-gradient", o->unsigned_gradient,
+                "Fold gradient orientations onto 0-180 degrees (Dalal and Triggs'), instead of 0-360");
+  cmd->add_option("--scales", o->scales, "Pyramid scale factors around the window's size at the hand")
+      ->capture_default_str()
+      ->expected(1, 8);
   cmd->callback([run, o] { *run = [o] { return RunTrainDetector(*o); }; });
 }
 

@@ -168,6 +168,16 @@ float Score(const LinearSvm& svm, const float* d) {
 
 }  // namespace
 
+HogParams FingertipHogParams() {
+  HogParams p;
+  p.cell_size = 4;
+  p.block_size = 8;
+  p.block_stride = 4;
+  p.bins = 12;
+  p.signed_gradient = true;
+  return p;
+}
+
 std::vector<LabelledDepthFrame> RenderLabelledFrames(const HandModel& model, const Camera& camera, uint64_t seed,
                                                      int frames, double z_offset_mm, int stride) {
   if (frames < 0 || stride < 1) throw Error("RenderLabelledFrames: frames must be >= 0 and stride >= 1");
@@ -266,7 +276,10 @@ DetectorModel TrainDetector(const DetectorTrainingOptions& o, DetectorTrainingRe
   };
   if (o.frames < 1 || o.validation_frames < 1) throw Error("train-detector: --frames must be >= 1");
   DetectorModel m;
+  m.hog = o.hog;
   m.window_mm = o.window_mm;
+  if (o.scale_factors.empty()) throw Error("train-detector: no pyramid scale factors");
+  m.scale_factors = o.scale_factors;
   m.depth_range_mm = o.depth_range_mm;
   const HandModel hand = DefaultHandModel();
   const Rig rig = DefaultRig();

@@ -15,6 +15,7 @@
 #include <vector>
 
 #include "discriminative/fingertip_detector.h"
+#include "discriminative/hog.h"
 #include "model/hand_model.h"
 #include "rig/camera.h"
 
@@ -40,11 +41,33 @@ std::vector<LabelledDepthFrame> RenderLabelledFrames(const HandModel& model, con
                                                      uint64_t seed, int frames, double z_offset_mm = 0.0,
                                                      int stride = 5);
 
+// The detector's HOG: 4x4 cells, 8x8 blocks with stride 4 (7x7 blocks of 2x2 cells per 32x32
+// window), 12 signed orientation bins; 2352 numbers. Against Dalal and Triggs' 8x8 cells and 9
+// unsigned bins, each trained the same way (280 frames, three scales) and measured on 140
+// held-out frames (seed 2001; recall within 10 mm, false candidates per frame):
+//   8x8 cells, 9 unsigned bins    0.748, 1.26
+//   8x8 cells, 16 signed bins     0.805, 0.96
+//   4x4 cells, 9 unsigned bins    0.763, 0.99
+//   4x4 cells, 12 signed bins     0.829, 0.89   (16 signed bins: 0.822, 0.89)
+// Signed: in depth the brighter side of an edge is the farther one, so the sign says which side
+// the finger is on; a fingertip and the notch between two fingers share an outline and differ
+// in sign. 4x4 cells: the windows lie 4 px (about 5 mm at the hand) apart instead of 8, and the
+// score map's local maxima, two strides apart at least, no longer straddle a tip: with 8x8 cells
+// 10 % of the visible tips had no local maximum within 10 mm at any threshold, with 4x4 cells
+// 2.5 %.
+HogParams FingertipHogParams();
+
 struct DetectorTrainingOptions {
   uint64_t seed = 1;                  // training frames; validation frames use seed + 1000
-  int frames = 280;                   // rendered training frames
-  int validation_frames = 70;         // rendered frames that tune the threshold
+  int frames = 560;                   // rendered training frames (280: 0.3-0.7 pp less recall)
+  int validation_frames = 140;        // rendered frames that tune the threshold
+  HogParams hog = FingertipHogParams();  // DetectorModel::hog
   double window_mm = 40.0;            // DetectorModel::window_mm
+  // DetectorModel::scale_factors; training samples scales uniformly (in log) between the extremes.
+  // Two levels cost 0.9 pp of recall against three (0.84, 1.0, 1.19: seeds 2001 and 5001) for
+  // two thirds of the pixels, which keeps the discriminative stage under 10 ms on 2 cores (with
+  // three levels it took 9.8-10.0 ms).
+  std::vector<double> scale_factors = {0.84, 1.19};
   double depth_range_mm = 50.0;       // DetectorModel::depth_range_mm
   int rotations = 4;                  // every sample also turned by 90, 180, 270 degrees (paper)
   int positives_per_rotation = 2;     // jittered samples per visible tip and rotation

@@ -91,13 +91,14 @@ struct DetectorOptions {
 struct PalmDistanceOptions {
   // A fingertip lies at least this far from the palm centre; nearer detections lie on the palm.
   // In a fist the visible curled tips of the default hand model lie 26-32 mm from it, but the
-  // detector does not find those (no tip outline): 20 mm instead of 30 found 1 more of 663
-  // held-out tips.
+  // detector does not find those (no tip outline): 20 mm instead of 30 found 1 more of 2017
+  // held-out tips (140 frames each of seeds 2001, 4001 and 5001).
   double min_mm = 30.0;
   // ...and at most this far: the extended middle finger's tip is 141 mm from the palm centre on
   // the default hand model (46 mm to the knuckle, then phalanges of 45, 28 and 22 mm) and a
   // detection lies up to ~10 mm beyond its tip; farther detections lie on the forearm or the
-  // background. (At 140 mm the filter dropped 23 of 663 visible tips on held-out frames.)
+  // background. (At 140 mm the filter dropped 133 of the 2017 visible tips above, and let
+  // 0.2 more false candidates per frame take their places.)
   double max_mm = 160.0;
   int max_fingertips = 5;
 };

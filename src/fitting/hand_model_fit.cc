@@ -13,6 +13,7 @@
 #include "discriminative/hand_segmentation.h"
 #include "fusion/hybrid_tracker.h"
 #include "generative/sog_tracker.h"
+#include "handtrack/embedded/fingertip_detector_fit_yaml.h"
 #include "handtrack/error.h"
 #include "model/hand_mesh.h"
 #include "model/joint_limits.h"
@@ -636,6 +637,12 @@ Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, i
 }
 
 }  // namespace
+
+DetectorModel FitStartDetectorModel() {
+  static const DetectorModel model = ParseDetectorModel(std::string(embedded::fingertip_detector_fit_yaml),
+                                                        "fingertip_detector_fit.yaml (built in)");
+  return model;
+}
 
 std::vector<int> StillFrames(const DatasetReader& reader, int count) {
   if (!reader.has_depth()) throw Error(reader.dir().string() + ": the dataset has no depth camera; fit-model needs depth");

@@ -83,6 +83,16 @@ struct HandModelFitResult {
 // Needs depth; positions into the reader's frames.
 std::vector<int> StillFrames(const DatasetReader& reader, int count);
 
+// The fingertip detector that tracks the fit's start poses (config/fingertip_detector_fit.yaml):
+// the detector as it was when the fit was built, 8x8 cells and 9 unsigned bins, not the shipped
+// one (4x4 cells, 12 signed bins). The shipped one tracks the calibration sequences as well or
+// better (hybrid, default model, 150 frames: hand shape 2 9.16 -> 8.07 mm, scale 1.08 11.12 ->
+// 10.06, scale 0.92 7.52 -> 7.37, shape 3 6.84 -> 6.89), but the fits from its starts left
+// their bounds on 3 of the 7 hands (scale 1.08: one bone 3.3 mm and 5 % off; shape 2: two bones,
+// the palm bone -5.6 %; shape 3: mean bone error 1.26 mm against 1.18): which basin a fit from
+// depth ends in depends on its starts more than their accuracy does (see FitDiscriminativeOptions).
+DetectorModel FitStartDetectorModel();
+
 // Fits `base` to the reader's frames at `positions` (positions into its frame list). The dataset
 // needs depth and RGB; frames whose depth shows no hand are skipped (listed in `skipped`); fewer
 // than two usable frames is an Error naming the dataset. `starts`, when not empty, gives each

@@ -16,7 +16,8 @@ using testing::TempDir;
 TEST(TrainDetectorCli, HelpNamesTheFlags) {
   const auto r = RunHandtrack("train-detector --help");
   EXPECT_EQ(r.status, 0);
-  for (const char* flag : {"--out", "--seed", "--frames", "--test-frames"}) {
+  for (const char* flag : {"--out", "--seed", "--frames", "--test-frames", "--cell-size", "--bins",
+                           "--unsigned-gradient", "--scales"}) {
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
   }
 }
@@ -40,6 +41,34 @@ TEST(TrainDetectorCli, ShortRunWritesAModelThatReproducesFromItsSeed) {
   EXPECT_EQ(m.trained_with, "handtrack train-detector --out FILE --seed 5 --frames 7");
   EXPECT_EQ(static_cast<int>(m.svm.weights.size()), m.hog.DescriptorLength());
   EXPECT_NE(Slurp(a).find("# Reproduce with: handtrack train-detector"), std::string::npos);
+}
+
+// The HOG flags reach the model, and its trained_with names them so that it reproduces.
+TEST(TrainDetectorCli, HogFlagsReachTheModelAndItsCommandLine) {
+  const auto dir = TempDir("train_detector_hog");
+  const std::string a = (dir / "a.yaml").string();
+  const auto r = RunHandtrack("train-detector --out " + a +
+                              " --frames 7 --test-frames 0 --cell-size 8 --bins 9 --unsigned-gradient --scales 0.9 1.1");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const DetectorModel m = LoadDetectorModel(a);
+  EXPECT_EQ(m.hog.cell_size, 8);
+  EXPECT_EQ(m.hog.block_size, 16);
+  EXPECT_EQ(m.hog.bins, 9);
+  EXPECT_FALSE(m.hog.signed_gradient);
+  EXPECT_EQ(m.scale_factors, (std::vector<double>{0.9, 1.1}));
+  EXPECT_EQ(m.trained_with, "handtrack train-detector --out FILE --seed 1 --frames 7 --cell-size 8 --bins 9 "
+                            "--unsigned-gradient --scales 0.9 1.1");
+  EXPECT_EQ(static_cast<int>(m.svm.weights.size()), 3 * 3 * 4 * 9);  // 3x3 blocks of 2x2 cells
+}
+
+TEST(TrainDetectorCli, BadHogFlagsAreOneLineErrors) {
+  const auto dir = TempDir("train_detector_bad");
+  const std::string a = (dir / "a.yaml").string();
+  for (const std::string flags : {"--cell-size 5", "--bins 40", "--scales 0"}) {
+    const auto r = RunHandtrack("train-detector --out " + a + " --frames 7 " + flags);
+    EXPECT_EQ(r.status, 1) << flags;
+    EXPECT_TRUE(OneLine(r.err)) << flags << ": " << r.err;
+  }
 }
 
 }  // namespace

@@ -57,6 +57,9 @@ TEST(DetectorModel, DefaultLoadsAndSaveRoundTrips) {
   EXPECT_EQ(r.scale_factors, m.scale_factors);
   EXPECT_EQ(r.window_mm, m.window_mm);
   EXPECT_EQ(r.tip_depth_offset_mm, m.tip_depth_offset_mm);
+  EXPECT_EQ(r.hog.cell_size, m.hog.cell_size);
+  EXPECT_EQ(r.hog.bins, m.hog.bins);
+  EXPECT_EQ(r.hog.signed_gradient, m.hog.signed_gradient);
   EXPECT_EQ(r.source, path);
 }
 
@@ -94,6 +97,34 @@ TEST(DetectorModel, OtherWindowSizeIsOneClearError) {
   EXPECT_NE(e.find(path), std::string::npos) << e;
   EXPECT_NE(e.find("48x48"), std::string::npos) << e;
   EXPECT_NE(e.find("32x32"), std::string::npos) << e;
+}
+
+// Format version 1 came before signed gradients: such a file is an unsigned-gradient model.
+TEST(DetectorModel, VersionOneFilesAreUnsignedAndUnknownVersionsAreErrors) {
+  const std::string good = TempPath("good.yaml").string();
+  SaveDetectorModel(DefaultDetectorModel(), good);
+  const std::string text = yaml::ReadFileText(good);
+  // `text` with its first `from` replaced by `to`.
+  auto with = [&](const std::string& from, const std::string& to) {
+    std::string t = text;
+    const size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  };
+  ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
+  std::string v1 = with("format_version: 2", "format_version: 1");
+  v1.erase(v1.find("signed_gradient: 1\n"), std::string("signed_gradient: 1\n").size());
+  const DetectorModel old = ParseDetectorModel(v1, "v1.yaml");
+  EXPECT_FALSE(old.hog.signed_gradient);
+  EXPECT_EQ(old.svm.weights, DefaultDetectorModel().svm.weights);
+  const std::string v3 = ErrorOf([&] { ParseDetectorModel(with("format_version: 2", "format_version: 3"), "v3.yaml"); });
+  EXPECT_NE(v3.find("v3.yaml: format_version 3 is not supported"), std::string::npos) << v3;
+  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with("signed_gradient: 1\n", ""), "v2.yaml"); });
+  EXPECT_NE(no_sign.find("v2.yaml"), std::string::npos) << no_sign;
+  EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
+  const std::string bad = ErrorOf([&] { ParseDetectorModel(with("signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
+  EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
 }
 
 TEST(DetectorModel, WrongWeightCountIsAnError) {
@@ -186,20 +217,22 @@ TEST(FingertipDetector, CandidatesAreSuppressedAndOnTheHand) {
   EXPECT_GT(total, 5 * 14 / 2);
 }
 
-// Measured with the shipped model on these 14 frames (2 per motion family): recall 0.885 of 61
-// visible fingertips within 10 mm, mean error 3.1 mm, 1.00 false candidates per frame after the
-// palm filter (ground-truth palm centre). The bounds are those numbers rounded against us; the
+// 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
+// 0.822 of 676 visible fingertips within 10 mm, mean error 2.28 mm, 0.98 false candidates per
+// frame after the palm filter (ground-truth palm centre); the model before it (8x8 cells, 9
+// unsigned bins) 0.726, 2.92 mm and 1.44. The bounds are those numbers rounded against us; the
 // method's recall target (>= 95 %) is not reached: curled fingers' tips, visible on the palm,
 // have no fingertip silhouette, and fingers pointing at the camera show none either.
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
-  const DetectionQuality q = EvaluateDetector(det, HeldOutFrames(), DepthCamera(), PalmDistanceOptions(), 10.0);
-  std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.1f mm, "
+  const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
+  const DetectionQuality q = EvaluateDetector(det, frames, DepthCamera(), PalmDistanceOptions(), 10.0);
+  std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.88);
+  EXPECT_GE(q.Recall(), 0.82);
   EXPECT_LE(q.FalsePerFrame(), 1.0);
-  EXPECT_LE(q.mean_error_mm, 4.0);
+  EXPECT_LE(q.mean_error_mm, 2.3);
 }
 
 class VulkanFingertipTest : public testing::VulkanTest {};

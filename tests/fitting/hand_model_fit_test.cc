@@ -99,7 +99,7 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
   for (int s : still) starts.push_back(poses[s].pose);
   HandModelFitOptions options;
   options.start_scales = {1.0};
-  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options, starts);
   const LengthErrors e = Compare(fit.model, truth);
   Print("from the true poses", fit, e);
@@ -121,7 +121,7 @@ TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
   DatasetReader reader;
   reader.Open(dir.string());
   const HandModel truth = LoadHandModel((dir / "hand_model.yaml").string());
-  const HandModelFitResult fit = FitHandModel(reader, StillFrames(reader, 4), DefaultHandModel(), DefaultDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, StillFrames(reader, 4), DefaultHandModel(), FitStartDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig());
   const LengthErrors e = Compare(fit.model, truth), before = Compare(DefaultHandModel(), truth);
   Print("from depth", fit, e);
@@ -145,7 +145,7 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
   HandModelFitOptions options;
   options.start_scales = {1.0};
   options.global_scale_max = 1.05;
-  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options, starts);
   EXPECT_NEAR(fit.shape.global_scale, 1.05, 1e-9);
   ASSERT_FALSE(fit.clamped.empty());
@@ -155,7 +155,7 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
   // it reports is still the final shape against the base model's bounds, each parameter once.
   // (From depth this hand's fit leaves the global scale near 1.02, so the bound is set below.)
   options.global_scale_max = 0.95;
-  const HandModelFitResult from_depth = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
+  const HandModelFitResult from_depth = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
                                                      DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options);
   EXPECT_NEAR(from_depth.shape.global_scale, 0.95, 1e-6);
   int global_lines = 0;
@@ -165,6 +165,19 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
     EXPECT_EQ(c, "global_scale 0.950000 (upper bound)");
   }
   EXPECT_EQ(global_lines, 1);
+}
+
+// The start poses are tracked with the detector the fit was measured with, not the shipped one,
+// and the file says how to train it again.
+TEST(HandModelFit, StartsAreTrackedWithTheDetectorTheFitWasMeasuredWith) {
+  const DetectorModel fit = FitStartDetectorModel(), shipped = DefaultDetectorModel();
+  EXPECT_FALSE(fit.hog.signed_gradient);
+  EXPECT_EQ(fit.hog.cell_size, 8);
+  EXPECT_EQ(fit.hog.bins, 9);
+  EXPECT_EQ(static_cast<int>(fit.svm.weights.size()), fit.hog.DescriptorLength());
+  EXPECT_NE(fit.svm.weights, shipped.svm.weights);
+  EXPECT_EQ(fit.trained_with, "handtrack train-detector --out FILE --seed 1 --frames 280 --cell-size 8 --bins 9 "
+                              "--unsigned-gradient --scales 0.84 1 1.19");
 }
 
 // The still frames of the calibration sequence are one per held pose, never in a transition.
