@@ -139,44 +139,44 @@ TEST(LiveCli, ServeFakeThenRecordGivesTheSourceImageForImageByteForByte) {
   const fs::path source = dir / "source", rig = dir / "rig.yaml", rec = dir / "rec";
   const auto synth = RunHandtrack("synth --motion fingerwave --frames 20 --seed 1 --out " + source.string());
   ASSERT_EQ(synth.status, 0) << synth.err;
-  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 5 --first-host 70",
-                   dir / "serve.log");
-  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
-  const Rig served = LoadRig(rig.string());
-  ASSERT_EQ(served.cameras.size(), 6u);
-  EXPECT_EQ(served.cameras[0].source, "127.0.0.70");
-  EXPECT_EQ(served.cameras[0].source_options.lookup, SourceLookup::kAddress);
-
-  const auto r = RunHandtrack("record --rig " + rig.string() + " --out " + rec.string() +
-                              " --frames 20 --sync-clock device --stats " + (dir / "stats.json").string());
-  EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(dir / "serve.log");
-  ASSERT_EQ(r.status, 0) << r.err;
+  // A recording that lost an image (on a loaded 2-core machine a fake's image occasionally
+  // fails at the client, at the stream's start or in it) skips a set, so frame i is no longer
+  // the source's frame i. The loss must be counted and warned about; then the session runs again
+  // (at most three times), and a recording that lost nothing must be the source, byte for byte.
+  testing::CliResult r;
+  for (int attempt = 1; attempt <= 3; ++attempt) {
+    fs::remove(rig);
+    fs::remove_all(rec);
+    ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 5 --first-host 70",
+                     dir / "serve.log");
+    ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+    const Rig served = LoadRig(rig.string());
+    ASSERT_EQ(served.cameras.size(), 6u);
+    EXPECT_EQ(served.cameras[0].source, "127.0.0.70");
+    EXPECT_EQ(served.cameras[0].source_options.lookup, SourceLookup::kAddress);
+    r = RunHandtrack("record --rig " + rig.string() + " --out " + rec.string() +
+                     " --frames 20 --sync-clock device --stats " + (dir / "stats.json").string());
+    EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(dir / "serve.log");
+    ASSERT_EQ(r.status, 0) << r.err;
+    const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "stats.json"));
+    int lost = LostImages(stats) + stats["sets_overflow"].get<int>() + stats["sets_refused_by_writer"].get<int>();
+    for (const auto& [name, c] : stats["cameras"].items()) lost += c["underruns"].get<int>();
+    if (lost == 0) break;
+    EXPECT_NE(r.err.find("warning"), std::string::npos) << lost << " lost but no warning: " << r.out << r.err;
+    std::cout << "recording " << attempt << " lost " << lost << " images or sets; recording again:\n" << r.out;
+    ASSERT_LT(attempt, 3) << "three recordings in a row lost images";
+  }
+  EXPECT_EQ(r.err.find("warning"), std::string::npos) << "a warning without a loss counted: " << r.out << r.err;
 
   DatasetReader a, b;
   a.Open(source.string());
   b.Open(rec.string());
   ASSERT_EQ(b.frame_count(), 20) << r.out;
   ASSERT_EQ(b.rig().cameras.size(), a.rig().cameras.size());
-  // The recording starts with the first complete set, which is the fakes' frame 0 unless a
-  // camera's first image was lost at its stream's start (seen in 1 of 3 clean CI runs: the
-  // depth fake's first buffer came without an image). Such a loss must have been reported; the
-  // recording then starts a frame or two later. Nothing is lost silently either way, and from its
-  // first set on the recording is the source, frame after frame, byte for byte.
-  const FrameSet first = b.ReadFrame(0);
-  int start = -1;
-  for (int f = 0; f < 20 && start < 0; ++f) {
-    if (Same(a.ReadFrame(f).rgb[0], first.rgb[0])) start = f;
-  }
-  ASSERT_GE(start, 0) << "the first recorded image is no source frame\n" << r.out;
-  if (start == 0) {
-    EXPECT_EQ(r.err.find("warning"), std::string::npos) << "losses were reported: " << r.out << r.err;
-  } else {
-    EXPECT_LE(start, 2) << r.out;
-    EXPECT_NE(r.err.find("warning"), std::string::npos) << "the recording starts at frame " << start
-                                                        << " but no loss was reported: " << r.out << r.err;
-  }
+  // The recording starts with the first complete set, the fakes' frame 0, and goes on frame
+  // after frame.
   for (int i = 0; i < 20; ++i) {
-    const FrameSet fa = a.ReadFrame((start + i) % 20), fb = b.ReadFrame(i);
+    const FrameSet fa = a.ReadFrame(i), fb = b.ReadFrame(i);
     for (size_t k = 0; k < fa.rgb.size(); ++k) {
       EXPECT_TRUE(Same(fa.rgb[k], fb.rgb[k])) << "frame " << i << " rgb camera " << k << "\n" << r.out;
     }
