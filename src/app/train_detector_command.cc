@@ -56,10 +56,7 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   t.seed = o.seed;
   t.frames = o.frames;
   t.validation_frames = std::max(7, o.frames / 4);  // 140 for the default 560
-  t.hog.cell_size = t.hog.block_stride = o.cell_size;
-  t.hog.block_size = 2 * o.cell_size;
-  t.hog.bins = o.bins;
-  t.hog.signed_gradient = !o.unsigned_gradient;
+  t.hog = HogParams::WithCells(o.cell_size, o.bins, !o.unsigned_gradient);
   CheckHogParams(t.hog, "--cell-size / --bins");
   t.scale_factors = o.scales;
   for (double s : o.scales) {

@@ -168,15 +168,7 @@ float Score(const LinearSvm& svm, const float* d) {
 
 }  // namespace
 
-HogParams FingertipHogParams() {
-  HogParams p;
-  p.cell_size = 4;
-  p.block_size = 8;
-  p.block_stride = 4;
-  p.bins = 12;
-  p.signed_gradient = true;
-  return p;
-}
+HogParams FingertipHogParams() { return HogParams::WithCells(4, 12, /*signed_gradient=*/true); }
 
 std::vector<LabelledDepthFrame> RenderLabelledFrames(const HandModel& model, const Camera& camera, uint64_t seed,
                                                      int frames, double z_offset_mm, int stride) {

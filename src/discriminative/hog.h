@@ -57,6 +57,17 @@ struct HogParams {
 
   int CellsPerBlock() const { return block_size / cell_size; }                       // per side
   int BlockLength() const { return CellsPerBlock() * CellsPerBlock() * bins; }       // 36
+  // The supported layout (blocks of 2x2 cells, a stride of one cell) for cells of `cell_size`
+  // pixels; the window and the L2-Hys threshold keep their defaults.
+  static HogParams WithCells(int cell_size, int bins, bool signed_gradient) {
+    HogParams p;
+    p.cell_size = p.block_stride = cell_size;
+    p.block_size = 2 * cell_size;
+    p.bins = bins;
+    p.signed_gradient = signed_gradient;
+    return p;
+  }
+
   int BlocksPerWindow() const { return (window_size - block_size) / block_stride + 1; }  // per side
   int DescriptorLength() const { return BlocksPerWindow() * BlocksPerWindow() * BlockLength(); }
   float WinSigma() const { return block_size * 0.25f; }  // OpenCV: (block w + block h) / 8

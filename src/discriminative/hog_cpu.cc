@@ -150,6 +150,7 @@ class CpuHogScorer final : public HogScorer {
     bins_.resize(static_cast<size_t>(w) * h * 2);
     dx_.resize(static_cast<size_t>(w));
     dy_.resize(static_cast<size_t>(w));
+    lower_bin_.resize(static_cast<size_t>(w));
     const float angle_scale = p_.BinsPerRadian();
     const float deg_to_rad = static_cast<float>(CV_PI / 180);
     const int bins = p_.bins;
@@ -159,6 +160,7 @@ class CpuHogScorer final : public HogScorer {
       const float* next = img.ptr<float>(ReflectIndex(y + 1, h));
       float* dx = dx_.data();
       float* dy = dy_.data();
+      float* lower_bin = lower_bin_.data();
       for (int x = 1; x + 1 < w; ++x) dx[x] = row[x + 1] - row[x - 1];
       for (int x : {0, w - 1}) dx[x] = row[ReflectIndex(x + 1, w)] - row[ReflectIndex(x - 1, w)];
       for (int x = 0; x < w; ++x) dy[x] = next[x] - prev[x];
@@ -171,10 +173,10 @@ class CpuHogScorer final : public HogScorer {
         angle -= hf;
         votes[2 * x] = mag * (1.f - angle);
         votes[2 * x + 1] = mag * angle;
-        dx[x] = hf;  // the lower bin, before wrapping
+        lower_bin[x] = hf;
       }
       for (int x = 0; x < w; ++x) {
-        int hidx = static_cast<int>(dx[x]);
+        int hidx = static_cast<int>(lower_bin[x]);
         hidx += hidx < 0 ? bins : 0;
         hidx -= hidx >= bins ? bins : 0;
         bin[2 * x] = static_cast<uint8_t>(hidx);
@@ -244,17 +246,16 @@ class CpuHogScorer final : public HogScorer {
   void WindowScores(const HogLevelResult& r, const LinearSvm& svm, cv::Mat* scores) {
     const int len = p_.BlockLength(), nb = p_.BlocksPerWindow();
     const int bxs = r.blocks_x, bys = r.blocks_y, wx = scores->cols;
-    planes_.resize(r.blocks.size());
+    // A tile of windows keeps its block sums in registers; the last tile reads up to kTile
+    // floats past its row, into the zero padding, for sums it drops.
+    constexpr int kTile = 16;
+    planes_.assign(r.blocks.size() + kTile, 0.f);
     for (int by = 0; by < bys; ++by) {
       for (int bx = 0; bx < bxs; ++bx) {
         const float* h = &r.blocks[(static_cast<size_t>(by) * bxs + bx) * len];
         for (int i = 0; i < len; ++i) planes_[(static_cast<size_t>(i) * bys + by) * bxs + bx] = h[i];
       }
     }
-    // A tile of windows keeps its block sums in registers; the last tile reads up to kTile
-    // floats past its row (the padding), into sums it drops.
-    constexpr int kTile = 16;
-    planes_.resize(r.blocks.size() + kTile, 0.f);
     for (int y = 0; y < scores->rows; ++y) {
       float* out = scores->ptr<float>(y);
       std::fill(out, out + wx, svm.bias);
@@ -278,7 +279,7 @@ class CpuHogScorer final : public HogScorer {
   std::vector<float> weights_;
   std::vector<float> votes_;
   std::vector<uint8_t> bins_;
-  std::vector<float> dx_, dy_;  // one row's differences (Gradients)
+  std::vector<float> dx_, dy_, lower_bin_;  // one row's differences and unwrapped bins (Gradients)
   std::vector<float> planes_;
 };
 

@@ -8,6 +8,7 @@
 
 #include <chrono>
 #include <filesystem>
+#include <functional>
 #include <opencv2/core.hpp>
 #include <thread>
 
@@ -98,18 +99,28 @@ int LostImages(const nlohmann::json& stats) {
   return lost;
 }
 
-// Runs `handtrack track --live ... --stats STATS` against a fresh serve-fake session until one
-// run loses no image (at most three runs): on a loaded 2-core machine a fake's first image
-// occasionally fails at the client, the run then starts at the fakes' frame 1, and comparing it
-// row by row with offline tracking would compare different frames. A lost image must be counted
-// in the stats (that is checked by LiveTrackingGoesOnUnderOnePercentPacketLoss); a run that lost
-// none must equal offline tracking.
+// What a recording's --stats say was lost: the live run's losses, and the sets that the capture
+// queue or the writer refused and the cameras' underruns, which `record` also warns about.
+int RecordingLosses(const nlohmann::json& stats) {
+  int lost = LostImages(stats) + stats["sets_overflow"].get<int>() + stats["sets_refused_by_writer"].get<int>();
+  for (const auto& [name, c] : stats["cameras"].items()) lost += c["underruns"].get<int>();
+  return lost;
+}
+
+// Runs `handtrack COMMAND --rig RIG ARGS --stats STATS` (`track --live`, `record`) against a
+// fresh serve-fake session until one run loses nothing by `lost_in` (at most three runs): on a
+// loaded 2-core machine a fake's image occasionally fails at the client, and the run then skips
+// a set, so its frames are no longer the fakes' frames 0, 1, 2, ... in order. A lost image must
+// be counted in the stats (checked by LiveTrackingGoesOnUnderOnePercentPacketLoss and by
+// `on_loss`, which sees every run that lost some); a run that lost none is compared.
 struct LiveSession {
   testing::CliResult result;
   nlohmann::json stats;
 };
-LiveSession RunLiveUntilNothingLost(const std::string& serve_args, const std::string& track_args,
-                                    const fs::path& rig, const fs::path& stats_json, const fs::path& log) {
+LiveSession RunServedUntilNothingLost(const std::string& serve_args, const std::string& command,
+                                      const std::string& args, const fs::path& rig, const fs::path& stats_json,
+                                      const fs::path& log, int (*lost_in)(const nlohmann::json&) = LostImages,
+                                      const std::function<void(const LiveSession&)>& on_loss = {}) {
   LiveSession session;
   for (int attempt = 1; attempt <= 3; ++attempt) {
     fs::remove(rig);
@@ -118,15 +129,17 @@ LiveSession RunLiveUntilNothingLost(const std::string& serve_args, const std::st
       ADD_FAILURE() << "serve-fake did not start: " << testing::Slurp(log);
       return session;
     }
-    session.result = RunHandtrack("track --live --rig " + rig.string() + track_args + " --stats " + stats_json.string());
+    session.result = RunHandtrack(command + " --rig " + rig.string() + args + " --stats " + stats_json.string());
     EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(log);
     if (session.result.status != 0) return session;
     session.stats = nlohmann::json::parse(testing::Slurp(stats_json));
-    if (LostImages(session.stats) == 0) return session;
-    std::cout << "live run " << attempt << " lost " << LostImages(session.stats)
-              << " images; running it again:\n" << session.result.out;
+    const int lost = lost_in(session.stats);
+    if (lost == 0) return session;
+    if (on_loss) on_loss(session);
+    std::cout << command << " run " << attempt << " lost " << lost << " images or sets; running it again:\n"
+              << session.result.out;
   }
-  ADD_FAILURE() << "three live runs in a row lost images";
+  ADD_FAILURE() << "three " << command << " runs in a row lost images";
   return session;
 }
 
@@ -139,34 +152,22 @@ TEST(LiveCli, ServeFakeThenRecordGivesTheSourceImageForImageByteForByte) {
   const fs::path source = dir / "source", rig = dir / "rig.yaml", rec = dir / "rec";
   const auto synth = RunHandtrack("synth --motion fingerwave --frames 20 --seed 1 --out " + source.string());
   ASSERT_EQ(synth.status, 0) << synth.err;
-  // A recording that lost an image (on a loaded 2-core machine a fake's image occasionally
-  // fails at the client, at the stream's start or in it) skips a set, so frame i is no longer
-  // the source's frame i. The loss must be counted and warned about; then the session runs again
-  // (at most three times), and a recording that lost nothing must be the source, byte for byte.
-  testing::CliResult r;
-  for (int attempt = 1; attempt <= 3; ++attempt) {
-    fs::remove(rig);
-    fs::remove_all(rec);
-    ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 5 --first-host 70",
-                     dir / "serve.log");
-    ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
-    const Rig served = LoadRig(rig.string());
-    ASSERT_EQ(served.cameras.size(), 6u);
-    EXPECT_EQ(served.cameras[0].source, "127.0.0.70");
-    EXPECT_EQ(served.cameras[0].source_options.lookup, SourceLookup::kAddress);
-    r = RunHandtrack("record --rig " + rig.string() + " --out " + rec.string() +
-                     " --frames 20 --sync-clock device --stats " + (dir / "stats.json").string());
-    EXPECT_EQ(server.Stop(), 0) << "serve-fake must shut down cleanly on SIGTERM: " << testing::Slurp(dir / "serve.log");
-    ASSERT_EQ(r.status, 0) << r.err;
-    const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "stats.json"));
-    int lost = LostImages(stats) + stats["sets_overflow"].get<int>() + stats["sets_refused_by_writer"].get<int>();
-    for (const auto& [name, c] : stats["cameras"].items()) lost += c["underruns"].get<int>();
-    if (lost == 0) break;
-    EXPECT_NE(r.err.find("warning"), std::string::npos) << lost << " lost but no warning: " << r.out << r.err;
-    std::cout << "recording " << attempt << " lost " << lost << " images or sets; recording again:\n" << r.out;
-    ASSERT_LT(attempt, 3) << "three recordings in a row lost images";
-  }
+  // A recording that lost an image skips a set (RunServedUntilNothingLost); it must have warned.
+  const LiveSession session = RunServedUntilNothingLost(
+      "--from " + source.string() + " --fps 5 --first-host 70", "record",
+      " --out " + rec.string() + " --force --frames 20 --sync-clock device", rig, dir / "stats.json",
+      dir / "serve.log", RecordingLosses, [](const LiveSession& lossy) {
+        EXPECT_NE(lossy.result.err.find("warning"), std::string::npos)
+            << "a loss but no warning: " << lossy.result.out << lossy.result.err;
+      });
+  const testing::CliResult& r = session.result;
+  ASSERT_EQ(r.status, 0) << r.err;
+  ASSERT_EQ(RecordingLosses(session.stats), 0);
   EXPECT_EQ(r.err.find("warning"), std::string::npos) << "a warning without a loss counted: " << r.out << r.err;
+  const Rig served = LoadRig(rig.string());
+  ASSERT_EQ(served.cameras.size(), 6u);
+  EXPECT_EQ(served.cameras[0].source, "127.0.0.70");
+  EXPECT_EQ(served.cameras[0].source_options.lookup, SourceLookup::kAddress);
 
   DatasetReader a, b;
   a.Open(source.string());
@@ -233,8 +234,8 @@ TEST(LiveCli, LiveTrackingOfServedFramesEqualsOfflineTracking) {
   const auto offline = RunHandtrack("track " + source.string() + " --out " + (dir / "offline.csv").string() + tracker);
   ASSERT_EQ(offline.status, 0) << offline.err;
 
-  const LiveSession live = RunLiveUntilNothingLost(
-      "--from " + source.string() + " --fps 3 --first-host 80",
+  const LiveSession live = RunServedUntilNothingLost(
+      "--from " + source.string() + " --fps 3 --first-host 80", "track --live",
       " --out " + (dir / "live.csv").string() + tracker + " --init-pose " +
           (source / "annotations" / "pose.csv").string() + " --backgrounds " + source.string() + " --sync-clock device",
       rig, dir / "live.json", dir / "serve.log");
@@ -265,8 +266,8 @@ TEST(LiveCli, LiveHybridTrackingFromDepthEqualsOfflineTracking) {
                                     (dir / "offline.csv").string() + tracker);
   ASSERT_EQ(offline.status, 0) << offline.err;
 
-  const LiveSession live = RunLiveUntilNothingLost(
-      "--from " + source.string() + " --fps 3 --first-host 140",
+  const LiveSession live = RunServedUntilNothingLost(
+      "--from " + source.string() + " --fps 3 --first-host 140", "track --live",
       " --out " + (dir / "live.csv").string() + tracker + " --backgrounds " + source.string() +
           " --display off --sync-clock device",
       rig, dir / "live.json", dir / "serve.log");

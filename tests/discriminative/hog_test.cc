@@ -49,11 +49,7 @@ struct NamedHogParams {
 };
 std::vector<NamedHogParams> ParameterSets() {
   auto make = [](int cell, int bins, bool signed_gradient, int window) {
-    HogParams p;
-    p.cell_size = p.block_stride = cell;
-    p.block_size = 2 * cell;
-    p.bins = bins;
-    p.signed_gradient = signed_gradient;
+    HogParams p = HogParams::WithCells(cell, bins, signed_gradient);
     p.window_size = window;
     return p;
   };
