@@ -56,7 +56,7 @@ void BM_FitModelFourFrames(benchmark::State& state) {
   reader.Open(dir.string());
   const std::vector<int> frames = StillFrames(reader, 4);
   for (auto _ : state) {
-    const HandModelFitResult fit = FitHandModel(reader, frames, DefaultHandModel(), FitStartDetectorModel(),
+    const HandModelFitResult fit = FitHandModel(reader, frames, DefaultHandModel(), DefaultDetectorModel(),
                                                 DefaultDiscriminativeConfig(), DefaultTrackerConfig());
     benchmark::DoNotOptimize(fit.shape.global_scale);
     state.counters["global_scale"] = fit.shape.global_scale;

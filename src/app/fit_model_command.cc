@@ -48,7 +48,7 @@ int RunFitModel(const FitModelOptions& o) {
   if (o.iterations < 1) throw Error("--iterations: must be >= 1");
   if (o.still_frames < 2) throw Error("--still-frames: must be >= 2");
   const HandModel base = o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model);
-  const DetectorModel detector = o.detector.empty() ? FitStartDetectorModel() : LoadDetectorModel(o.detector);
+  const DetectorModel detector = o.detector.empty() ? DefaultDetectorModel() : LoadDetectorModel(o.detector);
   DiscriminativeOptions discriminative =
       o.discriminative_config.empty() ? DefaultDiscriminativeConfig() : LoadDiscriminativeConfig(o.discriminative_config);
   const TrackerConfig tracker = o.config.empty() ? DefaultTrackerConfig() : LoadTrackerConfig(o.config);
@@ -94,8 +94,8 @@ void AddFitModelCommand(CLI::App& app, Run* run) {
   cmd->add_option("--still-frames", o->still_frames, "How many still frames to pick when --frames is not given")
       ->capture_default_str();
   cmd->add_option("--model", o->model, "Base hand model (default: the built-in one)");
-  cmd->add_option("--detector", o->detector, "Fingertip detector model that tracks the start poses (default: the built-in one the fit was "
-                  "measured with, config/fingertip_detector_fit.yaml)");
+  cmd->add_option("--detector", o->detector, "Fingertip detector model that tracks the start poses (default: the built-in "
+                  "config/fingertip_detector.yaml, the tracker's)");
   cmd->add_option("--discriminative-config", o->discriminative_config,
                   "Discriminative estimator parameters (default: the built-in config/discriminative.yaml)");
   cmd->add_option("--config", o->config, "Tracker parameters (default: the built-in config/tracker.yaml)");

@@ -13,7 +13,6 @@
 #include "discriminative/hand_segmentation.h"
 #include "fusion/hybrid_tracker.h"
 #include "generative/sog_tracker.h"
-#include "handtrack/embedded/fingertip_detector_fit_yaml.h"
 #include "handtrack/error.h"
 #include "model/hand_mesh.h"
 #include "model/joint_limits.h"
@@ -67,21 +66,6 @@ void ShapeBounds(const HandModelFitOptions& o, ShapeVector* lower, ShapeVector* 
   }
 }
 
-// `shape` with every parameter within kSnap (relative) of a bound of `o` set onto it. A refining
-// round starts on a bound the first round reached, and its LM may leave it by a few millionths
-// (1.3e-6 measured) where the pull across the bound is all that holds it there.
-constexpr double kSnap = 1e-5;
-HandProportions SnapToBounds(const HandProportions& shape, const HandModelFitOptions& o) {
-  ShapeVector q = FromProportions(shape), lower, upper;
-  ShapeBounds(o, &lower, &upper);
-  for (int k = 0; k < kNumShape; ++k) {
-    const double tolerance = kSnap * std::max(1.0, std::abs(q[k]));
-    if (std::abs(q[k] - lower[k]) <= tolerance) q[k] = lower[k];
-    if (std::abs(q[k] - upper[k]) <= tolerance) q[k] = upper[k];
-  }
-  return ToProportions(q);
-}
-
 // The shape parameters of `shape` that sit at a bound of `o`, each as "name value (lower bound)"
 // or "(upper bound)", the value relative to the model the bounds are relative to.
 std::vector<std::string> AtBounds(const HandProportions& shape, const HandModelFitOptions& o) {
@@ -90,8 +74,8 @@ std::vector<std::string> AtBounds(const HandProportions& shape, const HandModelF
   ShapeBounds(o, &lower, &upper);
   std::vector<std::string> out;
   for (int k = 0; k < kNumShape; ++k) {
-    // Within a millionth: a refining round's LM ends a hair inside a bound it has reached (1.5e-8
-    // measured), and the message prints six decimals.
+    // Within a millionth: LM can end a hair inside a bound it has reached, and the message prints
+    // six decimals.
     const double tolerance = 1e-6 * std::max(1.0, std::abs(q[k]));
     if (q[k] <= lower[k] + tolerance) out.push_back(std::string(ShapeName(k)) + " " + std::to_string(q[k]) + " (lower bound)");
     if (q[k] >= upper[k] - tolerance) out.push_back(std::string(ShapeName(k)) + " " + std::to_string(q[k]) + " (upper bound)");
@@ -104,7 +88,7 @@ struct FrameData {
   int frame = 0;
   FrameSet set;
   std::vector<Eigen::Vector3d> points;  // hand points, world, mm (a uniform subset)
-  cv::Mat depth_mm;                     // CV_32F, 0 = no measurement
+  cv::Mat depth_mm;                     // CV_32F, on the hand segment only; 0 = none
   cv::Mat outside_px;                   // CV_32F: distance to the nearest hand pixel
   Pose start = Pose::Zero();
 };
@@ -376,6 +360,9 @@ class JointFit {
     return n > 0 ? std::sqrt(sum / n) : 0.0;
   }
 
+  // x with the shape and forearm within their bounds and every pose within the joint limits.
+  Eigen::VectorXd Projected(const Eigen::VectorXd& x) const { return Project(x); }
+
   double Energy(const Eigen::VectorXd& x, int i) {
     SogTerm sog(ModelOf(ShapeOf(x)), rig_, config_, {&image_sogs_[i]});
     return sog.Evaluate(0, ActualPoseOf(x, i)).value;
@@ -421,6 +408,8 @@ class JointFit {
       r[at++] = options_.sog_weight > 0 ? std::sqrt(options_.sog_weight * std::max(1.0 - e.value, 1e-12)) : 0.0;
     }
     r.tail<kNumShared>() = std::sqrt(options_.shape_prior_weight) * (x.head<kNumShared>().array() - 1.0).matrix();
+    r.tail<kNumShared>().segment<kNumShape - 1>(1) *=
+        std::sqrt(options_.proportion_prior_weight / options_.shape_prior_weight);
     return r;
   }
 
@@ -491,6 +480,11 @@ bool PrepareFrame(const DatasetReader& reader, int position, const Discriminativ
   cv::Mat background;
   cv::compare(segment->mask, 0, background, cv::CMP_EQ);
   cv::distanceTransform(background, out->outside_px, cv::DIST_L2, cv::DIST_MASK_PRECISE, CV_32F);
+  // Free space is measured on the hand only. Beyond its outline the depth is the background, far
+  // behind, so a sample a pixel outside it cost the free-space term's full 30 mm at once, on top
+  // of the silhouette term's few mm; that step made the fist frames' curled fingertips push the
+  // whole shape (the palm 6-9 % short and the fingers long on three of the hands measured).
+  out->depth_mm.setTo(0.0f, background);
   return true;
 }
 
@@ -638,12 +632,6 @@ Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, i
 
 }  // namespace
 
-DetectorModel FitStartDetectorModel() {
-  static const DetectorModel model = ParseDetectorModel(std::string(embedded::fingertip_detector_fit_yaml),
-                                                        "fingertip_detector_fit.yaml (built in)");
-  return model;
-}
-
 std::vector<int> StillFrames(const DatasetReader& reader, int count) {
   if (!reader.has_depth()) throw Error(reader.dir().string() + ": the dataset has no depth camera; fit-model needs depth");
   const Camera& camera = reader.rig().cameras[reader.rig().DepthCameraIndex()];
@@ -695,11 +683,73 @@ std::vector<int> StillFrames(const DatasetReader& reader, int count) {
 
 namespace {
 
-// One fit: start poses (tracked with `base`, or `starts`), the joint fit, the colours.
-HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& positions, const HandModel& base,
-                           const DetectorModel& detector, const DiscriminativeOptions& discriminative,
-                           const TrackerConfig& tracker, const HandModelFitOptions& options,
-                           const std::vector<Pose>& starts) {
+// A finger that the Levenberg-Marquardt steps cannot carry to the right side of the depth
+// surface (a fist's finger tracked half open, lying in front of what depth measured): for every
+// frame and finger but the thumb, a few flexions of the whole finger (kBase at the knuckle, kCurl
+// at the middle joint, 0.7 of it at the last) are tried with the rest of x held, and whatever
+// lowers the cost is kept. Measured on a 1.08 hand's fist (150-frame calibration, starts from the
+// earlier 8x8-cell detector): the little finger lay up to 30 mm in front of the depth; re-seeded,
+// the fit's palm came out 1.8 % short instead of 6 %.
+void ReseedFingers(JointFit& fit, int frames, Eigen::VectorXd* x) {
+  static constexpr double kBase[] = {0.0, 0.4, 0.8, 1.2, 1.5};  // radians
+  static constexpr double kCurl[] = {0.0, 0.5, 1.0, 1.4};
+  double cost = fit.Run(x, 0, JointFit::Free::kAll);
+  for (int i = 0; i < frames; ++i) {
+    for (int f = 1; f < kNumFingers; ++f) {
+      const int at = PoseAt(i) + FingerParam(static_cast<Finger>(f));
+      for (double base : kBase) {
+        for (double curl : kCurl) {
+          Eigen::VectorXd y = *x;
+          y[at] = base;
+          y[at + 2] = curl;
+          y[at + 3] = 0.7 * curl;
+          y = fit.Projected(y);
+          const double c = fit.Run(&y, 0, JointFit::Free::kAll);
+          if (c < cost) {
+            cost = c;
+            *x = y;
+          }
+        }
+      }
+    }
+  }
+}
+
+// The palm's length (the overall scale) and the fingers' lengths trade against each other: a fit
+// that settles with the palm short and the fingers long explains the depth almost as well, and its
+// steps do not leave that valley, because changing the palm's length alone moves every knuckle
+// away from where the poses hold it. So from the fitted poses a few other palm lengths are tried
+// (`palm_sweep`, with the fingers' own lengths kept: their scales divided by the factor), each
+// with the poses and then everything refitted briefly, and the fit goes on from the best if it
+// beats the fit. Measured on a 1.08 hand (150-frame calibration, seed 2, starts from the earlier
+// 8x8-cell detector): from an overall scale of 1.026 (cost 3920) the factor 0.9 reached 1.053
+// (cost 3212).
+void SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, Eigen::VectorXd* x) {
+  double best_cost = fit.Run(x, 0, JointFit::Free::kAll);
+  Eigen::VectorXd best = *x;
+  for (double factor : options.palm_sweep) {
+    Eigen::VectorXd y = *x;
+    y[0] *= factor;
+    for (int f = 0; f < kNumFingers; ++f) y[2 + f] /= factor;
+    y = fit.Projected(y);
+    fit.Run(&y, options.pose_iterations, JointFit::Free::kPoses);
+    const double cost = fit.Run(&y, options.start_iterations, JointFit::Free::kAll);
+    if (cost < best_cost) {
+      best_cost = cost;
+      best = y;
+    }
+  }
+  if (best == *x) return;
+  *x = best;
+  fit.Run(x, options.iterations, JointFit::Free::kAll);
+}
+
+}  // namespace
+
+HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<int>& positions, const HandModel& base,
+                                const DetectorModel& detector, const DiscriminativeOptions& discriminative,
+                                const TrackerConfig& tracker, const HandModelFitOptions& options,
+                                const std::vector<Pose>& starts) {
   const auto t0 = std::chrono::steady_clock::now();
   const std::string name = reader.dir().string();
   if (!reader.has_depth()) throw Error(name + ": the dataset has no depth camera; fit-model needs depth");
@@ -761,6 +811,10 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   }
   Eigen::VectorXd x = best;
   fit.Run(&x, options.iterations, JointFit::Free::kAll);
+  ReseedFingers(fit, static_cast<int>(frames.size()), &x);
+  fit.Run(&x, options.pose_iterations, JointFit::Free::kPoses);
+  fit.Run(&x, options.iterations, JointFit::Free::kAll);
+  SweepPalmLength(fit, options, &x);
 
   // A frame whose pose the fit could not find (a flipped or tangled start) pulls the shape with
   // it: frames that fit the depth much worse than the others are left out and the rest refitted.
@@ -807,53 +861,6 @@ HandModelFitResult FitOnce(const DatasetReader& reader, const std::vector<int>& 
   result.skin_rgb = MeasureColours(frames, poses, backgrounds, reader.rig(), &result.model);
   result.model.skin_rgb = result.skin_rgb;
   result.model.name = base.name + ", fitted to " + name;
-  result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  return result;
-}
-
-}  // namespace
-
-HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<int>& positions, const HandModel& base,
-                                const DetectorModel& detector, const DiscriminativeOptions& discriminative,
-                                const TrackerConfig& tracker, const HandModelFitOptions& options,
-                                const std::vector<Pose>& starts) {
-  const auto t0 = std::chrono::steady_clock::now();
-  HandModelFitResult result = FitOnce(reader, positions, base, detector, discriminative, tracker, options, starts);
-  // The start poses were tracked with the base model, whose wrong size bends them; tracked again
-  // with the fitted model they are better, and so is the next fit. Its shape is relative to the
-  // last model, so the two compose; the bounds stay relative to the base.
-  HandModelFitOptions refine = options;
-  refine.start_scales = {1.0};
-  for (int round = 0; round < options.retrack_rounds && starts.empty(); ++round) {
-    const HandProportions first = result.shape;
-    ShapeVector lower, upper;
-    ShapeBounds(options, &lower, &upper);
-    refine.global_scale_min = lower[0] / first.global_scale;
-    refine.global_scale_max = upper[0] / first.global_scale;
-    refine.palm_width_scale_min = lower[1] / first.palm_width_scale;
-    refine.palm_width_scale_max = upper[1] / first.palm_width_scale;
-    // One range for the five fingers: the tightest that keeps every finger inside its bounds.
-    const double finger_max = *std::max_element(first.finger_scale.begin(), first.finger_scale.end());
-    const double finger_min = *std::min_element(first.finger_scale.begin(), first.finger_scale.end());
-    refine.finger_scale_min = std::min(1.0, lower[2] / finger_min);
-    refine.finger_scale_max = std::max(1.0, upper[2] / finger_max);
-    HandModelFitResult next = FitOnce(reader, positions, result.model, detector, discriminative, tracker, refine, {});
-    next.shape.global_scale *= first.global_scale;
-    next.shape.palm_width_scale *= first.palm_width_scale;
-    for (int f = 0; f < kNumFingers; ++f) next.shape.finger_scale[f] *= first.finger_scale[f];
-    next.shape = SnapToBounds(next.shape, options);
-    const HandModel measured = next.model;  // its colours were measured at this round's poses
-    next.model = ApplyProportions(base, next.shape, /*rebuild_mesh=*/true);
-    for (size_t j = 0; j < next.model.gaussians.size(); ++j) {
-      next.model.gaussians[j].colour_rgb = measured.gaussians[j].colour_rgb;
-    }
-    next.model.skin_rgb = next.skin_rgb;
-    next.model.name = result.model.name;
-    // What sits at a bound now, against the base model's bounds: the round's own list holds values
-    // relative to the last model, and the earlier round's may have come off its bound.
-    next.clamped = AtBounds(next.shape, options);
-    result = std::move(next);
-  }
   result.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   return result;
 }

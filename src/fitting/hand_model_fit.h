@@ -9,8 +9,8 @@
 // where D is the signed distance of a depth point p to the model's surface (a tapered capsule
 // per bone, the mesh's rounded slab for the palm) or to the forearm next to the wrist (an elliptic
 // cylinder whose size is fitted too), S the distance (mm) outside the depth silhouette of a sample on
-// a bone's axis, F how far a sample's front surface lies in front of the measured depth (free
-// space the model must not fill), ε_i the SoG consistency energy of frame i on the RGB views
+// a bone's axis, F how far a sample's front surface lies in front of the depth measured on the
+// hand (free space the model must not fill), ε_i the SoG consistency energy of frame i on the RGB views
 // (sog_tracker.h). The shape is HandProportions (overall scale, palm width, one scale per
 // finger), inside anatomical bounds. The Gaussians' colours are then measured in the RGB images.
 #include <string>
@@ -34,9 +34,10 @@ struct HandModelFitOptions {
   int pose_iterations = 8;
   int start_iterations = 8;
   int iterations = 20;
-  // Rounds of tracking the sequence again with the fitted model (better start poses) and fitting
-  // again from there.
-  int retrack_rounds = 1;
+  // Then every finger's flexion is re-seeded on a grid, and these palm lengths (factors of the
+  // fitted overall scale, the fingers' own lengths kept) are tried from the fitted poses; the
+  // best goes on if it explains the frames better (hand_model_fit.cc, SweepPalmLength).
+  std::vector<double> palm_sweep = {0.9, 0.94, 0.97, 1.03, 1.06, 1.1};
   // Depth points per frame (a uniform subset of the hand segment) and the distance beyond which a
   // point is an outlier (its residual is capped), mm.
   int points_per_frame = 400;
@@ -54,9 +55,15 @@ struct HandModelFitOptions {
   // (and frame_outlier_min_mm) is left out and the others refitted.
   double frame_outlier_factor = 2.0;
   double frame_outlier_min_mm = 4.0;
-  // Weak pull of each shape parameter toward 1 (mm² per unit), so that an unobserved finger keeps
-  // the base model's proportions.
+  // Pull of the shape toward the base model (mm² per unit of each parameter): weak on the overall
+  // scale (and the forearm's factors), which the data sets; firm on the proportions (palm width
+  // and the finger scales), which a few frames see less well. Measured with 100 on the
+  // proportions too (150-frame calibrations of uniformly scaled hands, seed 1): the fitted finger
+  // scales scattered by up to 11 % about the overall scale, and hybrid tracking of the Dexter 1
+  // replays with the fitted 0.92 and 1.08 models gave random 6.43 and 6.83 mm, fingerwave 3.65
+  // and 3.28, against 5.95, 5.83, 2.72 and 2.88 with 1e4.
   double shape_prior_weight = 100.0;
+  double proportion_prior_weight = 1e4;
 };
 
 // One frame's outcome.
@@ -82,16 +89,6 @@ struct HandModelFitResult {
 // neighbours, chosen so that their poses differ as much as possible (one per held pose).
 // Needs depth; positions into the reader's frames.
 std::vector<int> StillFrames(const DatasetReader& reader, int count);
-
-// The fingertip detector that tracks the fit's start poses (config/fingertip_detector_fit.yaml):
-// the detector as it was when the fit was built, 8x8 cells and 9 unsigned bins, not the shipped
-// one (4x4 cells, 12 signed bins). The shipped one tracks the calibration sequences as well or
-// better (hybrid, default model, 150 frames: hand shape 2 9.16 -> 8.07 mm, scale 1.08 11.12 ->
-// 10.06, scale 0.92 7.52 -> 7.37, shape 3 6.84 -> 6.89), but the fits from its starts left
-// their bounds on 3 of the 7 hands (scale 1.08: one bone 3.3 mm and 5 % off; shape 2: two bones,
-// the palm bone -5.6 %; shape 3: mean bone error 1.26 mm against 1.18): which basin a fit from
-// depth ends in depends on its starts more than their accuracy does (see FitDiscriminativeOptions).
-DetectorModel FitStartDetectorModel();
 
 // Fits `base` to the reader's frames at `positions` (positions into its frame list). The dataset
 // needs depth and RGB; frames whose depth shows no hand are skipped (listed in `skipped`); fewer

@@ -84,8 +84,8 @@ INSTANTIATE_TEST_SUITE_P(Hands, HandModelFitTest,
 // model's shape), the joint fit of shape and poses finds every finger bone within 5 % or 3 mm,
 // and the palm's own length (wrist to knuckles) within 5 %, which only the forearm next to the
 // wrist shows. This checks the objective and the optimiser; the start from depth is the next test.
-// Measured palm bone: +2.2, -1.2, -2.0, -3.4 % (scale 0.85, 0.92, 1.08, 1.15), -0.9, -0.5,
-// -0.1 % (shape 1-3); before the forearm was in the depth term: -0.9, -4.2, -6.5, -6.2, -3.4,
+// Measured palm bone: +0.1, -1.2, -1.5, -1.4 % (scale 0.85, 0.92, 1.08, 1.15), -1.0, +1.0,
+// 0.0 % (shape 1-3); before the forearm was in the depth term: -0.9, -4.2, -6.5, -6.2, -3.4,
 // -3.8, -3.3 %, the palm always short and the fingers long.
 TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
   const fs::path dir = Calibration(GetParam().name, GetParam().flags);
@@ -99,7 +99,7 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
   for (int s : still) starts.push_back(poses[s].pose);
   HandModelFitOptions options;
   options.start_scales = {1.0};
-  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options, starts);
   const LengthErrors e = Compare(fit.model, truth);
   Print("from the true poses", fit, e);
@@ -109,24 +109,28 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
 }
 
 // From depth alone, as fit-model runs: the start poses come from tracking the sequence with the
-// default model. The bar, every finger bone within 5 % or 3 mm of the rendered hand's, on
-// all seven hands; a mismatched size must also at least halve the default model's length error.
+// default model and the shipped detector. The bar, every bone within 5 % or 3 mm of the
+// rendered hand's, on all seven hands, the palm's own length within 5 % too; a mismatched size
+// must also at least halve the default model's length error.
 // Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
-// the palm bone's error): scale 0.85 1.05 / 2.18 (4.42; -5.9 %), 0.92 0.78 / 2.12 (2.36; -2.0 %),
-// 1.08 0.79 / 2.39 (2.36; -0.8 %), 1.15 1.47 / 2.24 (4.42; -4.3 %); shape 1 1.11 / 2.89 (1.35;
-// -9.4 %), 2 1.04 / 2.62 (1.64; -2.1 %), 3 0.42 / 0.78 (0.62: that hand is close to the default
-// already; -2.8 %). The palm bone is not held here: from depth it is beyond 5 % on two hands.
+// the palm bone's error): scale 0.85 0.16 / 0.38 (4.42; -0.6 %), 0.92 0.68 / 1.26 (2.36; -3.1 %),
+// 1.08 0.38 / 0.75 (2.36; +1.4 %), 1.15 0.81 / 1.60 (4.42; -1.1 %); shape 1 0.48 / 1.81 (1.35;
+// -2.2 %), 2 1.41 / 2.44 (1.64; +0.6 %), 3 0.44 / 0.82 (0.62: that hand is close to the default
+// already; -0.1 %). Before the free-space term was limited to the hand's outline (and the
+// fingers re-seeded, the palm length swept, the proportions held firmer): the palm bone -5.9 %
+// on the 0.85 hand and -9.4 % on shape 1.
 TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
   const fs::path dir = Calibration(GetParam().name, GetParam().flags);
   DatasetReader reader;
   reader.Open(dir.string());
   const HandModel truth = LoadHandModel((dir / "hand_model.yaml").string());
-  const HandModelFitResult fit = FitHandModel(reader, StillFrames(reader, 4), DefaultHandModel(), FitStartDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, StillFrames(reader, 4), DefaultHandModel(), DefaultDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig());
   const LengthErrors e = Compare(fit.model, truth), before = Compare(DefaultHandModel(), truth);
   Print("from depth", fit, e);
   std::cout << "default model: bone length error mean " << before.mean_mm << " mm\n";
   EXPECT_EQ(e.failing, 0) << "worst bone " << e.worst_mm << " mm";
+  EXPECT_LE(std::abs(e.palm_percent), 5.0);
   if (std::string(GetParam().flags).find("--hand-scale") != std::string::npos) {
     EXPECT_LE(e.mean_mm, 0.5 * before.mean_mm);
   }
@@ -145,7 +149,7 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
   HandModelFitOptions options;
   options.start_scales = {1.0};
   options.global_scale_max = 1.05;
-  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
+  const HandModelFitResult fit = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options, starts);
   EXPECT_NEAR(fit.shape.global_scale, 1.05, 1e-9);
   ASSERT_FALSE(fit.clamped.empty());
@@ -155,7 +159,7 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
   // it reports is still the final shape against the base model's bounds, each parameter once.
   // (From depth this hand's fit leaves the global scale near 1.02, so the bound is set below.)
   options.global_scale_max = 0.95;
-  const HandModelFitResult from_depth = FitHandModel(reader, still, DefaultHandModel(), FitStartDetectorModel(),
+  const HandModelFitResult from_depth = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
                                                      DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options);
   EXPECT_NEAR(from_depth.shape.global_scale, 0.95, 1e-6);
   int global_lines = 0;
@@ -165,19 +169,6 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
     EXPECT_EQ(c, "global_scale 0.950000 (upper bound)");
   }
   EXPECT_EQ(global_lines, 1);
-}
-
-// The start poses are tracked with the detector the fit was measured with, not the shipped one,
-// and the file says how to train it again.
-TEST(HandModelFit, StartsAreTrackedWithTheDetectorTheFitWasMeasuredWith) {
-  const DetectorModel fit = FitStartDetectorModel(), shipped = DefaultDetectorModel();
-  EXPECT_FALSE(fit.hog.signed_gradient);
-  EXPECT_EQ(fit.hog.cell_size, 8);
-  EXPECT_EQ(fit.hog.bins, 9);
-  EXPECT_EQ(static_cast<int>(fit.svm.weights.size()), fit.hog.DescriptorLength());
-  EXPECT_NE(fit.svm.weights, shipped.svm.weights);
-  EXPECT_EQ(fit.trained_with, "handtrack train-detector --out FILE --seed 1 --frames 280 --cell-size 8 --bins 9 "
-                              "--unsigned-gradient --scales 0.84 1 1.19");
 }
 
 // The still frames of the calibration sequence are one per held pose, never in a transition.
