@@ -593,25 +593,13 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // depth ends in depends on that rounding, through the tracked starts and the finite differences:
 // with the tracker's path 2 of the 7 fits from depth left their bounds (1.08: mean bone error
 // 1.21 mm against 1.18; 1.15: palm bone -12 %); with the double reference in its SoG term (the
-// starts tracked with the tracker's path) 3 (0.92, 1.08, 1.15).
-// The same for the discriminative stage of the starts' tracking: the paper's retrieval measure,
-// without the free-space test (RetrievalOptions::free_space_weight), which came later. It left
-// the hybrid tracker's errors as they were (4.73 -> 4.68 mm on the seven procedural sequences,
-// 5.06 -> 5.05 mm on the Dexter 1 replays) but moved the starts enough to put 2 of the 22 fit
-// tests over their bounds (1.15 and shape 1 from depth, by 0.7 and 1.0 mm on one bone).
-// Likewise the palm centre from the palm points alone, not from the wrist (PalmFrameOptions::
-// centre_from_wrist), which came later. With the wrist the mean bone error from depth fell on
-// four of the seven hands (0.92 0.78 -> 0.54 mm, 1.15 1.47 -> 0.92, shape 1 1.11 -> 0.55,
-// shape 2 1.04 -> 0.47) and rose on three (0.85 1.05 -> 1.13, 1.08 0.79 -> 1.15, shape 3 0.42 ->
-// 0.67); the palm bone came within 5 % on shape 1 (-9.4 -> -3.9 %) and left it on shape 2 (-2.1 ->
-// -8.4 %); and shape 3's fist settled with the ring finger 7 % short, one bone 3.2 mm over its
-// bound.
-DiscriminativeOptions FitDiscriminativeOptions(DiscriminativeOptions o) {
-  o.retrieval.free_space_weight = 0;
-  o.palm.centre_from_wrist = false;
-  return o;
-}
-
+// starts tracked with the tracker's path) 3 (0.92, 1.08, 1.15). Still so with free space on the
+// hand only (below): the starts tracked with the tracker's own config put the 0.85 hand's palm
+// 6.2 % short.
+// The discriminative stage of the starts' tracking is the caller's as it is: it once had to be
+// frozen too (without the retrieval's free-space test, the palm centre from the palm points
+// alone), until the fit measured free space on the hand only; since then the fits from depth
+// meet their bounds with the shipped options (palm bone -2.7 to +0.9 % on the seven hands).
 TrackerConfig FitTrackerConfig(TrackerConfig c) {
   c.similarity.background_weight = 0;
   c.similarity.shader_arithmetic = false;
@@ -765,8 +753,7 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
   const std::vector<cv::Mat> backgrounds = ReadBackgrounds(reader.dir().string(), reader.rig());
   std::vector<std::optional<Pose>> start;
   if (starts.empty()) {
-    start = TrackedStarts(reader, positions, base, detector, FitDiscriminativeOptions(discriminative),
-                          FitTrackerConfig(tracker), backgrounds);
+    start = TrackedStarts(reader, positions, base, detector, discriminative, FitTrackerConfig(tracker), backgrounds);
   } else {
     start.assign(starts.begin(), starts.end());
   }

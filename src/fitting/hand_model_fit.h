@@ -61,7 +61,8 @@ struct HandModelFitOptions {
   // proportions too (150-frame calibrations of uniformly scaled hands, seed 1): the fitted finger
   // scales scattered by up to 11 % about the overall scale, and hybrid tracking of the Dexter 1
   // replays with the fitted 0.92 and 1.08 models gave random 6.43 and 6.83 mm, fingerwave 3.65
-  // and 3.28, against 5.95, 5.83, 2.72 and 2.88 with 1e4.
+  // and 3.28, against 5.95, 5.83, 2.72 and 2.88 with 1e4 (the starts then tracked with the
+  // fit's own discriminative options).
   double shape_prior_weight = 100.0;
   double proportion_prior_weight = 1e4;
 };

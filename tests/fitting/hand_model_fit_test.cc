@@ -109,14 +109,14 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
 }
 
 // From depth alone, as fit-model runs: the start poses come from tracking the sequence with the
-// default model and the shipped detector. The bar, every bone within 5 % or 3 mm of the
+// default model, the shipped detector and the shipped discriminative options. The bar, every bone within 5 % or 3 mm of the
 // rendered hand's, on all seven hands, the palm's own length within 5 % too; a mismatched size
 // must also at least halve the default model's length error.
 // Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
-// the palm bone's error): scale 0.85 0.16 / 0.38 (4.42; -0.6 %), 0.92 0.68 / 1.26 (2.36; -3.1 %),
-// 1.08 0.38 / 0.75 (2.36; +1.4 %), 1.15 0.81 / 1.60 (4.42; -1.1 %); shape 1 0.48 / 1.81 (1.35;
-// -2.2 %), 2 1.41 / 2.44 (1.64; +0.6 %), 3 0.44 / 0.82 (0.62: that hand is close to the default
-// already; -0.1 %). Before the free-space term was limited to the hand's outline (and the
+// the palm bone's error): scale 0.85 0.40 / 0.93 (4.42; -1.5 %), 0.92 0.67 / 1.16 (2.36; -2.7 %),
+// 1.08 0.40 / 1.13 (2.36; -1.2 %), 1.15 0.24 / 0.80 (4.42; -0.3 %); shape 1 0.71 / 1.57 (1.35;
+// -0.9 %), 2 1.13 / 2.63 (1.64; -1.7 %), 3 0.81 / 2.06 (0.62: that hand is close to the default
+// already, and the fit's scatter is larger than its difference; +0.9 %). Before the free-space term was limited to the hand's outline (and the
 // fingers re-seeded, the palm length swept, the proportions held firmer): the palm bone -5.9 %
 // on the 0.85 hand and -9.4 % on shape 1.
 TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
