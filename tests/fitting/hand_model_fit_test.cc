@@ -15,6 +15,7 @@
 #include "discriminative/discriminative_config.h"
 #include "handtrack/error.h"
 #include "model/model_io.h"
+#include "render/renderer.h"
 #include "scratch_dir.h"
 
 namespace handtrack {
@@ -128,9 +129,18 @@ TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
                                               DefaultDiscriminativeConfig(), DefaultTrackerConfig());
   const LengthErrors e = Compare(fit.model, truth), before = Compare(DefaultHandModel(), truth);
   Print("from depth", fit, e);
-  std::cout << "default model: bone length error mean " << before.mean_mm << " mm\n";
+  std::cout << "default model: bone length error mean " << before.mean_mm << " mm; rendered skin albedo "
+            << truth.skin_rgb.transpose() << "\n";
   EXPECT_EQ(e.failing, 0) << "worst bone " << e.worst_mm << " mm";
   EXPECT_LE(std::abs(e.palm_percent), 5.0);
+  // The skin colour as the images show it: the rendered albedo under the renderer's shading,
+  // ambient + diffuse max(0, n . l), so every channel scaled by one factor within those bounds.
+  // Measured: 0.80 of the albedo on every hand, the channels within 1.5 % of each other.
+  const Eigen::Vector3d ratio = fit.skin_rgb.cwiseQuotient(truth.skin_rgb);
+  const RenderOptions render;
+  EXPECT_LE(ratio.maxCoeff() - ratio.minCoeff(), 0.03 * ratio.mean()) << "the hue moved: " << ratio.transpose();
+  EXPECT_GE(ratio.minCoeff(), render.ambient);
+  EXPECT_LE(ratio.maxCoeff(), render.ambient + render.diffuse);
   if (std::string(GetParam().flags).find("--hand-scale") != std::string::npos) {
     EXPECT_LE(e.mean_mm, 0.5 * before.mean_mm);
   }
