@@ -1,7 +1,8 @@
 // fit-model on four frames of a calibration sequence (the budget: <= 60 s on a 2-core
 // machine): a hand 8 % smaller than the default model, rendered with the default rig and sensor
 // noise, written as a dataset once; each iteration is one whole fit from depth (tracking the
-// sequence for the start poses, the joint fit, the retracking round, the colours).
+// sequence for the start poses, the joint fit, the finger re-seeding and palm-length sweep, the
+// colours).
 #include <benchmark/benchmark.h>
 
 #include <filesystem>

@@ -483,7 +483,7 @@ bool PrepareFrame(const DatasetReader& reader, int position, const Discriminativ
   // Free space is measured on the hand only. Beyond its outline the depth is the background, far
   // behind, so a sample a pixel outside it cost the free-space term's full 30 mm at once, on top
   // of the silhouette term's few mm; that step made the fist frames' curled fingertips push the
-  // whole shape (the palm 6-9 % short and the fingers long on three of the hands measured).
+  // whole shape (the palm 5.9-9.4 % short and the fingers long on three of the hands measured).
   out->depth_mm.setTo(0.0f, background);
   return true;
 }

@@ -165,9 +165,9 @@ TEST(HandModelFit, ClampsAtTheBoundsAndSaysWhich) {
   ASSERT_FALSE(fit.clamped.empty());
   EXPECT_NE(fit.clamped[0].find("global_scale"), std::string::npos) << fit.clamped[0];
   EXPECT_NE(fit.clamped[0].find("upper bound"), std::string::npos) << fit.clamped[0];
-  // From depth the fit runs a second, refining round relative to the first round's model: what
-  // it reports is still the final shape against the base model's bounds, each parameter once.
-  // (From depth this hand's fit leaves the global scale near 1.02, so the bound is set below.)
+  // From depth, with the palm-length sweep trying scales beyond the bound: what it reports is
+  // the final shape against the bounds, each parameter once. (The bound is set below this
+  // hand's size, 1.15, so that the fit from depth must reach it.)
   options.global_scale_max = 0.95;
   const HandModelFitResult from_depth = FitHandModel(reader, still, DefaultHandModel(), DefaultDetectorModel(),
                                                      DefaultDiscriminativeConfig(), DefaultTrackerConfig(), options);
