@@ -9,4 +9,3 @@ target_link_libraries(handtrack_fitting PUBLIC
   opencv_imgproc
   opencv_imgcodecs
 )
-target_link_libraries(handtrack_fitting PRIVATE handtrack_config_embedded)

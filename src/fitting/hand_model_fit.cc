@@ -284,6 +284,10 @@ class JointFit {
         options_(options),
         geometry_(rig.cameras[rig.DepthCameraIndex()], options) {
     ShapeBounds(options_, &lower_, &upper_);
+    // The prior's residual per unit of each shared parameter: the proportions (palm width and the
+    // finger scales) pulled firmer than the overall scale and the forearm.
+    prior_scale_.setConstant(std::sqrt(options_.shape_prior_weight));
+    prior_scale_.segment<kNumShape - 1>(1).setConstant(std::sqrt(options_.proportion_prior_weight));
   }
 
   int size() const { return PoseAt(static_cast<int>(frames_.size())); }
@@ -363,6 +367,44 @@ class JointFit {
   // x with the shape and forearm within their bounds and every pose within the joint limits.
   Eigen::VectorXd Projected(const Eigen::VectorXd& x) const { return Project(x); }
 
+  // A finger that the Levenberg-Marquardt steps cannot carry to the right side of the depth
+  // surface (a fist's finger tracked half open, lying in front of what depth measured): for every
+  // frame and finger but the thumb, a few flexions of the whole finger (kBase at the knuckle, kCurl
+  // at the middle joint, 0.7 of it at the last) are tried with the rest of x held, and whatever
+  // lowers the cost is kept (each try changes one frame's pose only, so it is judged on that
+  // frame's residuals alone). Measured on a 1.08 hand's fist (150-frame calibration, starts from the
+  // earlier 8x8-cell detector): the little finger lay up to 30 mm in front of the depth; re-seeded,
+  // the fit's palm came out 1.8 % short instead of 6 %.
+  void ReseedFingers(Eigen::VectorXd* x) const {
+    static constexpr double kBase[] = {0.0, 0.4, 0.8, 1.2, 1.5};  // radians
+    static constexpr double kCurl[] = {0.0, 0.5, 1.0, 1.4};
+    const HandModel model = ModelOf(ShapeOf(*x));
+    const ForearmSurface forearm = ForearmOf(model, *x);
+    for (int i = 0; i < static_cast<int>(frames_.size()); ++i) {
+      SogTerm sog(model, rig_, config_, {&image_sogs_[i]});
+      Pose pose = PoseOf(*x, i);
+      double cost = FrameCost(model, forearm, &sog, i, pose);
+      for (int f = 1; f < kNumFingers; ++f) {
+        const int at = FingerParam(static_cast<Finger>(f));
+        for (double base : kBase) {
+          for (double curl : kCurl) {
+            Pose tried = pose;
+            tried[at] = base;
+            tried[at + 2] = curl;
+            tried[at + 3] = 0.7 * curl;
+            tried = ClampToLimits(model, tried);
+            const double c = FrameCost(model, forearm, &sog, i, tried);
+            if (c < cost) {
+              cost = c;
+              pose = tried;
+            }
+          }
+        }
+      }
+      x->segment<kNumParams>(PoseAt(i)) = pose;
+    }
+  }
+
   double Energy(const Eigen::VectorXd& x, int i) {
     SogTerm sog(ModelOf(ShapeOf(x)), rig_, config_, {&image_sogs_[i]});
     return sog.Evaluate(0, ActualPoseOf(x, i)).value;
@@ -386,6 +428,21 @@ class JointFit {
     return Assemble(model, x, &sog, nullptr);
   }
 
+  // Frame i's geometry and SoG residuals at `pose` (as x holds it), squared and summed; `sog`
+  // holds frame i's image SoGs alone.
+  double FrameCost(const HandModel& model, const ForearmSurface& forearm, SogTerm* sog, int i, const Pose& pose) const {
+    std::vector<double> r(geometry_.Count(model, frames_[i]));
+    const Pose actual = Actual(model, pose);
+    geometry_.Residuals(model, forearm, actual, frames_[i], r.data());
+    const double s = SogResidual(sog->Evaluate(0, actual).value);
+    return Eigen::Map<const Eigen::VectorXd>(r.data(), static_cast<Eigen::Index>(r.size())).squaredNorm() + s * s;
+  }
+
+  // The SoG term's residual for a frame of energy e: sqrt(w_sog (1 - e)), 0 with the term off.
+  double SogResidual(double e) const {
+    return options_.sog_weight > 0 ? std::sqrt(options_.sog_weight * std::max(1.0 - e, 1e-12)) : 0.0;
+  }
+
   std::vector<const std::vector<ImageSoG>*> AllImageSoGs() const {
     std::vector<const std::vector<ImageSoG>*> all;
     for (const auto& sogs : image_sogs_) all.push_back(&sogs);
@@ -405,11 +462,9 @@ class JointFit {
       at += geometry_.Count(model, frames_[i]);
       const SogEnergy e = sog->Evaluate(static_cast<int>(i), pose);
       if (energies) energies->push_back(e);
-      r[at++] = options_.sog_weight > 0 ? std::sqrt(options_.sog_weight * std::max(1.0 - e.value, 1e-12)) : 0.0;
+      r[at++] = SogResidual(e.value);
     }
-    r.tail<kNumShared>() = std::sqrt(options_.shape_prior_weight) * (x.head<kNumShared>().array() - 1.0).matrix();
-    r.tail<kNumShared>().segment<kNumShape - 1>(1) *=
-        std::sqrt(options_.proportion_prior_weight / options_.shape_prior_weight);
+    r.tail<kNumShared>() = prior_scale_.cwiseProduct((x.head<kNumShared>().array() - 1.0).matrix());
     return r;
   }
 
@@ -459,6 +514,7 @@ class JointFit {
   const HandModelFitOptions& options_;
   GeometryTerm geometry_;
   ShapeVector lower_, upper_;
+  Eigen::Matrix<double, kNumShared, 1> prior_scale_;
 };
 
 // The frame's depth points and silhouette; false when depth shows no hand.
@@ -671,38 +727,6 @@ std::vector<int> StillFrames(const DatasetReader& reader, int count) {
 
 namespace {
 
-// A finger that the Levenberg-Marquardt steps cannot carry to the right side of the depth
-// surface (a fist's finger tracked half open, lying in front of what depth measured): for every
-// frame and finger but the thumb, a few flexions of the whole finger (kBase at the knuckle, kCurl
-// at the middle joint, 0.7 of it at the last) are tried with the rest of x held, and whatever
-// lowers the cost is kept. Measured on a 1.08 hand's fist (150-frame calibration, starts from the
-// earlier 8x8-cell detector): the little finger lay up to 30 mm in front of the depth; re-seeded,
-// the fit's palm came out 1.8 % short instead of 6 %.
-void ReseedFingers(JointFit& fit, int frames, Eigen::VectorXd* x) {
-  static constexpr double kBase[] = {0.0, 0.4, 0.8, 1.2, 1.5};  // radians
-  static constexpr double kCurl[] = {0.0, 0.5, 1.0, 1.4};
-  double cost = fit.Run(x, 0, JointFit::Free::kAll);
-  for (int i = 0; i < frames; ++i) {
-    for (int f = 1; f < kNumFingers; ++f) {
-      const int at = PoseAt(i) + FingerParam(static_cast<Finger>(f));
-      for (double base : kBase) {
-        for (double curl : kCurl) {
-          Eigen::VectorXd y = *x;
-          y[at] = base;
-          y[at + 2] = curl;
-          y[at + 3] = 0.7 * curl;
-          y = fit.Projected(y);
-          const double c = fit.Run(&y, 0, JointFit::Free::kAll);
-          if (c < cost) {
-            cost = c;
-            *x = y;
-          }
-        }
-      }
-    }
-  }
-}
-
 // The palm's length (the overall scale) and the fingers' lengths trade against each other: a fit
 // that settles with the palm short and the fingers long explains the depth almost as well, and its
 // steps do not leave that valley, because changing the palm's length alone moves every knuckle
@@ -714,7 +738,7 @@ void ReseedFingers(JointFit& fit, int frames, Eigen::VectorXd* x) {
 // (cost 3212).
 void SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, Eigen::VectorXd* x) {
   double best_cost = fit.Run(x, 0, JointFit::Free::kAll);
-  Eigen::VectorXd best = *x;
+  Eigen::VectorXd best;
   for (double factor : options.palm_sweep) {
     Eigen::VectorXd y = *x;
     y[0] *= factor;
@@ -727,7 +751,7 @@ void SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, Eigen::V
       best = y;
     }
   }
-  if (best == *x) return;
+  if (best.size() == 0) return;  // no other palm length explained the frames better
   *x = best;
   fit.Run(x, options.iterations, JointFit::Free::kAll);
 }
@@ -798,7 +822,7 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
   }
   Eigen::VectorXd x = best;
   fit.Run(&x, options.iterations, JointFit::Free::kAll);
-  ReseedFingers(fit, static_cast<int>(frames.size()), &x);
+  fit.ReseedFingers(&x);
   fit.Run(&x, options.pose_iterations, JointFit::Free::kPoses);
   fit.Run(&x, options.iterations, JointFit::Free::kAll);
   SweepPalmLength(fit, options, &x);
