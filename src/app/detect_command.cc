@@ -212,8 +212,10 @@ void AddDetectCommand(CLI::App& app, Run* run) {
       "detect",
       "the discriminative stage on depth: hand segmentation, palm frame, fingertip candidates, "
       "finger labels from the per-finger pose databases. Writes DETECTIONS.csv with the header "
-      "frame,u,v,x_mm,y_mm,z_mm,score,finger (one row per candidate; finger 0 = thumb .. 4 = "
-      "little, -1 = unlabelled; x,y,z in the depth camera's frame, mm) and PALM.csv with one row "
+      "frame,u,v,x_mm,y_mm,z_mm,score,finger (one row per candidate; score: the detector's, the "
+      "log-odds of its second stage that the candidate is a fingertip, or the SVM score for a model "
+      "without one; finger 0 = thumb .. 4 = little, -1 = unlabelled; x,y,z in the depth camera's "
+      "frame, mm) and PALM.csv with one row "
       "per frame: frame,hand,x_mm,y_mm,z_mm (palm centre), finger axis, palm normal (toward the "
       "camera), confidence, retrieval distance (mm, -1 = none), the fixed fingers");
   cmd->add_option("dir", o->dir, "dataset directory (DESIGN.md layout); or use --depth");

@@ -27,6 +27,8 @@ struct TrainDetectorOptions {
   int bins = DetectorTrainingOptions().hog.bins;
   bool unsigned_gradient = !DetectorTrainingOptions().hog.signed_gradient;
   std::vector<double> scales = DetectorTrainingOptions().scale_factors;
+  int ranker_frames = 0;
+  bool ranker_frames_given = false;  // else three quarters of frames
 };
 
 // The command line that reproduces a model: the flags that differ from their defaults.
@@ -41,12 +43,14 @@ std::string TrainedWith(const TrainDetectorOptions& o) {
     cmd << " --scales";
     for (double s : o.scales) cmd << " " << s;
   }
+  if (o.ranker_frames_given) cmd << " --ranker-frames " << o.ranker_frames;
   return cmd.str();
 }
 
 int RunTrainDetector(const TrainDetectorOptions& o) {
   if (o.frames < 1) throw Error("--frames: must be >= 1");
   if (o.test_frames < 0) throw Error("--test-frames: must be >= 0");
+  if (o.ranker_frames < 0) throw Error("--ranker-frames: must be >= 0");
   // Fail before the minutes of training, not after.
   const std::filesystem::path dir = std::filesystem::absolute(o.out).parent_path();
   if (!std::filesystem::is_directory(dir)) {
@@ -59,6 +63,7 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   t.hog = HogParams::WithCells(o.cell_size, o.bins, !o.unsigned_gradient);
   CheckHogParams(t.hog, "--cell-size / --bins");
   t.scale_factors = o.scales;
+  t.ranker_frames = o.ranker_frames_given ? o.ranker_frames : 3 * o.frames / 4;  // 420 for the default 560
   for (double s : o.scales) {
     if (!(s > 0.1 && s < 10)) throw Error("--scales: each factor must be in (0.1, 10)");
   }
@@ -67,19 +72,22 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   model.trained_with = TrainedWith(o);
   SaveDetectorModel(model, o.out);
   std::printf("trained in %.1f s: %d positives, %d random and %d hard negatives (4 rotations each); "
-              "threshold %.4f (validation window recall %.3f); wrote %s\n",
+              "SVM threshold %.4f; %zu ranker trees, threshold %.4f; validation detection recall %.3f; wrote %s\n",
               report.seconds, report.positives, report.random_negatives, report.hard_negatives, model.threshold,
-              report.validation_recall, o.out.c_str());
+              model.ranker.trees.size(), model.ranker.threshold, report.validation_detection_recall, o.out.c_str());
   if (o.test_frames > 0) {
     // Held out: seeds that training and validation never use.
     const Rig rig = DefaultRig();
     const Camera& camera = rig.cameras[static_cast<size_t>(rig.DepthCameraIndex())];
     const auto frames = RenderLabelledFrames(DefaultHandModel(), camera, o.seed + 2000, o.test_frames);
     FingertipDetector detector(model, DetectorOptions(), Backend::kCpu, nullptr);
-    std::vector<std::vector<FingertipCandidate>> candidates;
-    for (const LabelledDepthFrame& f : frames) candidates.push_back(detector.Detect(f.depth_mm, f.hand_mask, camera));
-    const DetectionQualityBreakdown b =
-        EvaluateCandidates(candidates, frames, PalmDistanceOptions(), 10.0, -1e30f);
+    std::vector<std::vector<FingertipCandidate>> candidates, selected;
+    for (const LabelledDepthFrame& f : frames) {
+      candidates.push_back(detector.Detect(f.depth_mm, f.hand_mask, camera));
+      selected.push_back(detector.Select(candidates.back(), f.depth_mm, f.hand_mask, camera, f.palm_centre,
+                                         PalmDistanceOptions()));
+    }
+    const DetectionQualityBreakdown b = EvaluateCandidates(selected, frames, PalmDistanceOptions(), 10.0, -1e30f);
     const DetectionQuality& q = b.all;
     std::printf("held-out test (seed %llu, %d frames, ground-truth palm centre): recall %.3f of %d visible "
                 "fingertips within 10 mm (mean error %.1f mm; extended fingers, >= %.0f mm from the palm "
@@ -106,7 +114,8 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
       "train-detector",
       "Train the HOG + linear-SVM fingertip detector on synthetic depth frames (the seven motion "
       "families rendered with sensor noise; positives at visible fingertips, random and hard "
-      "negatives, each in 4 rotations), tune its threshold for recall, write the model, then report "
+      "negatives, each in 4 rotations), tune its threshold for recall, train the second stage that "
+      "re-scores its candidates, write the model, then report "
       "recall and false candidates on held-out frames");
   cmd->add_option("--out", o->out, "Model file to write (YAML; written atomically)")->required();
   cmd->add_option("--seed", o->seed, "Seed of the training frames (validation: seed+1000, test: seed+2000)")
@@ -124,7 +133,14 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
   cmd->add_option("--scales", o->scales, "Pyramid scale factors around the window's size at the hand")
       ->capture_default_str()
       ->expected(1, 8);
-  cmd->callback([run, o] { *run = [o] { return RunTrainDetector(*o); }; });
+  CLI::Option* ranker_frames = cmd->add_option("--ranker-frames", o->ranker_frames,
+                  "Frames (seed+6000) whose candidates train the second stage, boosted trees that re-score "
+                  "the SVM's candidates from their depth neighbourhood (0 = none: the SVM score ranks; "
+                  "default: three quarters of --frames)");
+  cmd->callback([run, o, ranker_frames] {
+    o->ranker_frames_given = ranker_frames->count() > 0;
+    *run = [o] { return RunTrainDetector(*o); };
+  });
 }
 
 }  // namespace handtrack::app

@@ -7,6 +7,7 @@
 add_library(handtrack_fingertips STATIC
   hog_cpu.cc
   hog_vulkan.cc
+  candidate_ranker.cc
   fingertip_detector.cc
   detector_model_io.cc
   detector_default.cc

@@ -4,6 +4,7 @@
 #include <opencv2/core.hpp>
 
 #include "common/yaml.h"
+#include "discriminative/candidate_ranker.h"
 #include "discriminative/fingertip_detector.h"
 #include "handtrack/error.h"
 
@@ -26,6 +27,59 @@ std::vector<double> ReadNumbers(const cv::FileNode& map, const char* key, const 
     v.push_back(x);
   }
   return v;
+}
+
+// Ten numbers per tree: feature, threshold, then the left and the right child's feature and
+// threshold, then the four leaves (RankerTree).
+constexpr int kNumbersPerTree = 10;
+
+int FeatureIndex(double v, const std::string& where) {
+  constexpr int n = kNumRankerFeatures;
+  if (v != std::floor(v) || v < 0 || v >= static_cast<double>(n)) {
+    throw Error(where + ": ranker_nodes names a feature that does not exist (features are 0 to " +
+                std::to_string(n - 1) + "); retrain with handtrack train-detector");
+  }
+  return static_cast<int>(v);
+}
+
+CandidateRanker ReadRanker(const cv::FileNode& root, const std::string& where) {
+  CandidateRanker r;
+  const int trees = yaml::ReadInt(root, "ranker_trees", where);
+  if (trees < 0) throw Error(where + ": ranker_trees must be >= 0");
+  if (trees == 0) return r;
+  r.bias = static_cast<float>(yaml::ReadDouble(root, "ranker_bias", where));
+  r.threshold = static_cast<float>(yaml::ReadDouble(root, "ranker_threshold", where));
+  const std::vector<double> v = ReadNumbers(root, "ranker_nodes", where);
+  if (v.size() != static_cast<size_t>(trees) * kNumbersPerTree) {
+    throw Error(where + ": ranker_nodes has " + std::to_string(v.size()) + " numbers, " + std::to_string(trees) +
+                " trees need " + std::to_string(trees * kNumbersPerTree) + " (truncated file?)");
+  }
+  for (int t = 0; t < trees; ++t) {
+    const double* n = &v[static_cast<size_t>(t) * kNumbersPerTree];
+    RankerTree tree;
+    tree.feature = FeatureIndex(n[0], where);
+    tree.threshold = static_cast<float>(n[1]);
+    for (int s = 0; s < 2; ++s) {
+      tree.child_feature[s] = FeatureIndex(n[2 + 2 * s], where);
+      tree.child_threshold[s] = static_cast<float>(n[3 + 2 * s]);
+    }
+    for (int l = 0; l < 4; ++l) tree.leaf[l] = static_cast<float>(n[6 + l]);
+    r.trees.push_back(tree);
+  }
+  return r;
+}
+
+void WriteRanker(const CandidateRanker& r, cv::FileStorage& fs) {
+  fs << "ranker_trees" << static_cast<int>(r.trees.size());
+  if (r.empty()) return;
+  fs << "ranker_bias" << static_cast<double>(r.bias) << "ranker_threshold" << static_cast<double>(r.threshold);
+  fs << "ranker_nodes" << "[:";
+  for (const RankerTree& t : r.trees) {
+    fs << t.feature << static_cast<double>(t.threshold);
+    for (int s = 0; s < 2; ++s) fs << t.child_feature[s] << static_cast<double>(t.child_threshold[s]);
+    for (float l : t.leaf) fs << static_cast<double>(l);
+  }
+  fs << "]";
 }
 
 }  // namespace
@@ -81,6 +135,8 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
   }
   m.svm.weights.assign(weights.begin(), weights.end());
   m.svm.bias = static_cast<float>(yaml::ReadDouble(root, "svm_bias", w));
+  // Version 3 added the second stage; earlier files rank by the SVM score.
+  if (version >= 3) m.ranker = ReadRanker(root, w);
   return m;
 }
 
@@ -109,6 +165,7 @@ void SaveDetectorModel(const DetectorModel& m, const std::string& path) {
   fs << "svm_weights" << "[:";
   for (float v : m.svm.weights) fs << static_cast<double>(v);
   fs << "]";
+  WriteRanker(m.ranker, fs);
   yaml::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 

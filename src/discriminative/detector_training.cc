@@ -260,6 +260,83 @@ LinearSvm TrainLinearSvm(const std::vector<float>& x, const std::vector<int>& y,
   return svm;
 }
 
+namespace {
+
+// The ranker's samples: every candidate of `detector` on `frames` within the palm filter's range
+// (ground-truth palm centre), labelled 1 when within 10 mm of a visible fingertip.
+void CollectRankerSamples(const FingertipDetector& detector, const std::vector<std::vector<FingertipCandidate>>& candidates,
+                          const std::vector<LabelledDepthFrame>& frames, const Camera& camera,
+                          std::vector<RankerFeatures>* x, std::vector<uint8_t>* y) {
+  const PalmDistanceOptions palm;
+  for (size_t i = 0; i < frames.size(); ++i) {
+    const LabelledDepthFrame& f = frames[i];
+    // RankCandidates orders them as the detector will, which gives each its rank feature.
+    const std::vector<FingertipCandidate> ranked =
+        RankCandidates(CandidateRanker(), 0.0, candidates[i], f.depth_mm, f.hand_mask, camera, f.palm_centre, palm,
+                       -std::numeric_limits<float>::infinity());
+    for (size_t k = 0; k < ranked.size(); ++k) {
+      const FingertipCandidate& c = ranked[k];
+      x->push_back(CandidateFeatures(f.depth_mm, f.hand_mask, camera, c, f.palm_centre,
+                                     detector.model().tip_depth_offset_mm, static_cast<int>(k)));
+      bool tip = false;
+      for (int t = 0; t < 5; ++t) tip = tip || (f.visible[t] && (c.position_mm - f.tips[t]).norm() <= 10.0);
+      y->push_back(tip ? 1 : 0);
+    }
+  }
+}
+
+std::vector<std::vector<FingertipCandidate>> DetectAll(FingertipDetector& detector,
+                                                       const std::vector<LabelledDepthFrame>& frames,
+                                                       const Camera& camera) {
+  std::vector<std::vector<FingertipCandidate>> out;
+  for (const LabelledDepthFrame& f : frames) out.push_back(detector.Detect(f.depth_mm, f.hand_mask, camera));
+  return out;
+}
+
+// The second stage (candidate_ranker.h): the SVM's threshold drops to its negative margin, the
+// trees learn from the candidates of ranker_frames fresh frames, and their threshold is the
+// highest that keeps the best recall (within 0.5 pp) on the validation frames.
+void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
+                      const std::vector<LabelledDepthFrame>& val, DetectorModel* m, DetectorTrainingReport* r,
+                      const std::function<void(const std::string&)>& log) {
+  m->threshold = o.ranker_svm_threshold;
+  m->ranker = CandidateRanker();
+  FingertipDetector det(*m, DetectorOptions(), Backend::kCpu, nullptr);
+  const std::vector<LabelledDepthFrame> frames =
+      RenderLabelledFrames(DefaultHandModel(), camera, o.seed + 6000, o.ranker_frames);
+  std::vector<RankerFeatures> x;
+  std::vector<uint8_t> y;
+  CollectRankerSamples(det, DetectAll(det, frames, camera), frames, camera, &x, &y);
+  m->ranker = TrainCandidateRanker(x, y, o.ranker);
+  log("ranker: " + std::to_string(m->ranker.trees.size()) + " trees on " + std::to_string(x.size()) +
+      " candidates of " + std::to_string(frames.size()) + " frames");
+
+  const PalmDistanceOptions palm;
+  const std::vector<std::vector<FingertipCandidate>> detected = DetectAll(det, val, camera);
+  std::vector<std::vector<FingertipCandidate>> ranked;
+  std::vector<float> levels;
+  for (size_t i = 0; i < val.size(); ++i) {
+    ranked.push_back(RankCandidates(m->ranker, m->tip_depth_offset_mm, detected[i], val[i].depth_mm,
+                                    val[i].hand_mask, camera, val[i].palm_centre, palm,
+                                    -std::numeric_limits<float>::infinity()));
+    for (const FingertipCandidate& c : ranked.back()) levels.push_back(c.score);
+  }
+  std::sort(levels.begin(), levels.end());
+  const float lowest = levels.empty() ? 0.f : levels.front() - 1.f;
+  const double recall = EvaluateCandidates(ranked, val, palm, 10.0, lowest).all.Recall();
+  float best = lowest;
+  for (float t : levels) {
+    if (EvaluateCandidates(ranked, val, palm, 10.0, t).all.Recall() < recall - 0.005) break;
+    best = t;
+  }
+  m->ranker.threshold = best;
+  r->validation_detection_recall = EvaluateCandidates(ranked, val, palm, 10.0, best).all.Recall();
+  log("ranker threshold " + std::to_string(best) + ": validation detection recall " +
+      std::to_string(r->validation_detection_recall));
+}
+
+}  // namespace
+
 DetectorModel TrainDetector(const DetectorTrainingOptions& o, DetectorTrainingReport* report,
                             const std::function<void(const std::string&)>& log_fn) {
   const auto start = std::chrono::steady_clock::now();
@@ -386,6 +463,7 @@ DetectorModel TrainDetector(const DetectorTrainingOptions& o, DetectorTrainingRe
     m.threshold = best;
     r.validation_detection_recall = EvaluateCandidates(candidates, val, palm, 10.0, best).all.Recall();
   }
+  if (o.ranker_frames > 0) TrainRankerStage(o, camera, val, &m, &r, log);
   r.seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - start).count();
   log("threshold " + std::to_string(m.threshold) + ": validation window recall " +
       std::to_string(r.validation_recall) + ", detection recall " + std::to_string(r.validation_detection_recall) +
@@ -444,7 +522,10 @@ DetectionQualityBreakdown EvaluateCandidates(const std::vector<std::vector<Finge
 DetectionQuality EvaluateDetector(FingertipDetector& detector, const std::vector<LabelledDepthFrame>& frames,
                                   const Camera& camera, const PalmDistanceOptions& palm, double radius_mm) {
   std::vector<std::vector<FingertipCandidate>> candidates;
-  for (const LabelledDepthFrame& f : frames) candidates.push_back(detector.Detect(f.depth_mm, f.hand_mask, camera));
+  for (const LabelledDepthFrame& f : frames) {
+    candidates.push_back(detector.Select(detector.Detect(f.depth_mm, f.hand_mask, camera), f.depth_mm, f.hand_mask,
+                                         camera, f.palm_centre, palm));
+  }
   return EvaluateCandidates(candidates, frames, palm, radius_mm, -std::numeric_limits<float>::infinity()).all;
 }
 

@@ -79,6 +79,14 @@ struct DetectorTrainingOptions {
   double target_recall = 0.985;       // of jittered validation positives above the threshold
   double svm_c = 0.1;                 // SVM regularisation (per sample, class-balanced)
   int svm_epochs = 60;                // dual coordinate descent passes (at most)
+  // The second stage (candidate_ranker.h), trained on the candidates of ranker_frames rendered
+  // frames of seed + 6000; 0: none (the SVM score ranks, its threshold tuned as above). With it
+  // the SVM's threshold is ranker_svm_threshold, the hinge loss's negative margin: every window
+  // the SVM does not confidently reject goes to the trees (-0.5 instead: 0.7-1.2 pp less
+  // recall on held-out frames).
+  int ranker_frames = 420;
+  float ranker_svm_threshold = -1.0f;
+  RankerTrainingOptions ranker;
 };
 
 struct DetectorTrainingReport {
@@ -100,8 +108,9 @@ LinearSvm TrainLinearSvm(const std::vector<float>& x, const std::vector<int>& y,
 DetectorModel TrainDetector(const DetectorTrainingOptions& options, DetectorTrainingReport* report,
                             const std::function<void(const std::string&)>& log);
 
-// Detection quality on labelled frames: candidates after the palm filter (ground-truth palm
-// centre) matched greedily, best score first, to the nearest unmatched visible fingertip within
+// Detection quality on labelled frames: the detector's choice (FingertipDetector::Select: the
+// second stage when the model has one, the palm filter; ground-truth palm centre) matched
+// greedily, best score first, to the nearest unmatched visible fingertip within
 // `radius_mm`.
 struct DetectionQuality {
   int frames = 0;
@@ -127,8 +136,9 @@ struct DetectionQualityBreakdown {
 };
 DetectionQuality EvaluateDetector(FingertipDetector& detector, const std::vector<LabelledDepthFrame>& frames,
                                   const Camera& camera, const PalmDistanceOptions& palm, double radius_mm);
-// The same from candidates already detected per frame (FingertipDetector::Detect), keeping only
-// those scoring above min_score: threshold sweeps without detecting again.
+// The same from candidates already detected and ranked per frame (Detect, or RankCandidates for
+// the second stage's scores), keeping only those scoring above min_score, then the palm filter:
+// threshold sweeps without detecting again.
 DetectionQualityBreakdown EvaluateCandidates(const std::vector<std::vector<FingertipCandidate>>& candidates,
                                              const std::vector<LabelledDepthFrame>& frames,
                                              const PalmDistanceOptions& palm, double radius_mm, float min_score);

@@ -62,9 +62,11 @@ DiscriminativeResult DiscriminativeEstimator::Run(const cv::Mat& depth, const Ca
     result.times.total_ms = Ms(t0, t2);
     return result;
   }
-  std::vector<FingertipCandidate> all =
-      given ? *given : detector_.Detect(depth_mm, segment->mask, camera);
-  result.candidates = SelectFingertips(std::move(all), result.palm->origin, options_.palm_distance);
+  // Candidates from elsewhere have no SVM score for the detector's second stage to start from.
+  result.candidates =
+      given ? SelectFingertips(*given, result.palm->origin, options_.palm_distance)
+            : detector_.Select(detector_.Detect(depth_mm, segment->mask, camera), depth_mm, segment->mask, camera,
+                               result.palm->origin, options_.palm_distance);
   const Clock::time_point t3 = Clock::now();
   result.times.detection_ms = Ms(t2, t3);
 

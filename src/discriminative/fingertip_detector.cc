@@ -187,6 +187,7 @@ std::vector<FingertipCandidate> FingertipDetector::DetectWindows(const cv::Mat& 
         c.pixel = cv::Point2f(static_cast<float>((lx + 0.5) / level_scale[k].x - 0.5 + roi.x),
                               static_cast<float>((ly + 0.5) / level_scale[k].y - 0.5 + roi.y));
         c.score = v;
+        c.svm_score = v;
         c.scale = static_cast<float>(scales[k]);
         const double z = SurfaceDepth(depth_mm, hand_mask, c.pixel, radius_px);
         if (!(z > 0)) continue;  // not on the hand
@@ -218,6 +219,44 @@ std::vector<FingertipCandidate> FingertipDetector::Detect(const cv::Mat& depth_m
     if (static_cast<int>(kept.size()) >= options_.max_candidates) break;
   }
   return kept;
+}
+
+std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipCandidate> candidates,
+                                                          const cv::Mat& depth_mm, const cv::Mat& hand_mask,
+                                                          const Camera& camera,
+                                                          const Eigen::Vector3d& palm_centre_mm,
+                                                          const PalmDistanceOptions& palm) const {
+  if (!model_.ranker.empty()) {
+    CheckInputs(depth_mm, hand_mask, camera);
+    candidates = RankCandidates(model_.ranker, model_.tip_depth_offset_mm, std::move(candidates), depth_mm,
+                                hand_mask, camera, palm_centre_mm, palm, model_.ranker.threshold);
+  }
+  return SelectFingertips(std::move(candidates), palm_centre_mm, palm);
+}
+
+std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, double tip_depth_offset_mm,
+                                               std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
+                                               const cv::Mat& hand_mask, const Camera& camera,
+                                               const Eigen::Vector3d& palm_centre_mm,
+                                               const PalmDistanceOptions& palm, float min_score) {
+  // The rank feature is the place by SVM score among the candidates in the palm filter's range.
+  std::stable_sort(candidates.begin(), candidates.end(), [](const FingertipCandidate& a, const FingertipCandidate& b) {
+    return a.svm_score > b.svm_score;
+  });
+  std::vector<FingertipCandidate> out;
+  for (FingertipCandidate& c : candidates) {
+    const double d = (c.position_mm - palm_centre_mm).norm();
+    if (d < palm.min_mm || d > palm.max_mm) continue;
+    c.score = ranker.empty() ? c.svm_score
+                             : ranker.Score(CandidateFeatures(depth_mm, hand_mask, camera, c, palm_centre_mm,
+                                                              tip_depth_offset_mm, static_cast<int>(out.size())));
+    out.push_back(c);
+  }
+  out.erase(std::remove_if(out.begin(), out.end(), [&](const FingertipCandidate& c) { return !(c.score > min_score); }),
+            out.end());
+  std::stable_sort(out.begin(), out.end(),
+                   [](const FingertipCandidate& a, const FingertipCandidate& b) { return a.score > b.score; });
+  return out;
 }
 
 std::vector<FingertipCandidate> SelectFingertips(std::vector<FingertipCandidate> candidates,

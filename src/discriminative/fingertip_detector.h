@@ -3,10 +3,13 @@
 // Fingertip detection on depth (Sridhar et al., ICCV 2013, Section 5.3): HOG features of 32x32
 // windows over an image pyramid, a linear SVM tuned for recall, non-maximum suppression, 3D
 // positions, then rejection of candidates too near or too far from the palm centre, at most five.
+// Between the last two, a second stage the paper does not have (candidate_ranker.h) re-scores
+// the candidates when the model carries one, as the shipped model does.
 //
 //   FingertipDetector detector(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
-//   auto candidates = detector.Detect(depth_mm, hand_mask, rig.cameras[rig.DepthCameraIndex()]);
-//   auto tips = SelectFingertips(candidates, palm_centre_mm, PalmDistanceOptions());
+//   const Camera& camera = rig.cameras[rig.DepthCameraIndex()];
+//   auto candidates = detector.Detect(depth_mm, hand_mask, camera);
+//   auto tips = detector.Select(candidates, depth_mm, hand_mask, camera, palm_centre_mm, PalmDistanceOptions());
 //
 // Depth preprocessing (PreprocessDepth): the detector sees the hand's shape, not its distance.
 // Inside the hand mask, where depth is measured, a pixel's value is 100 + 100 (z - z_ref) /
@@ -27,6 +30,7 @@
 #include <string>
 #include <vector>
 
+#include "discriminative/candidate_ranker.h"
 #include "discriminative/hog.h"
 #include "gpu/backend.h"
 #include "rig/camera.h"
@@ -38,11 +42,14 @@ class Context;
 }
 
 // One detected fingertip: where it is in the depth image, its 3D position (the depth camera's
-// world frame, mm), the SVM score of its window, and the pyramid scale that found it.
+// world frame, mm), its score, the SVM score of its window, and the pyramid scale that found it.
 struct FingertipCandidate {
   cv::Point2f pixel;
   Eigen::Vector3d position_mm = Eigen::Vector3d::Zero();
+  // What candidates are ranked by: the SVM score from Detect, the second stage's log-odds after
+  // FingertipDetector::Select with a model that has one.
   float score = 0.0f;
+  float svm_score = 0.0f;
   float scale = 0.0f;
 };
 
@@ -50,24 +57,28 @@ struct FingertipCandidate {
 struct DetectorModel {
   HogParams hog;
   LinearSvm svm;
-  float threshold = 0.0f;                  // a window with a score above it is a candidate
+  float threshold = 0.0f;                  // a window with an SVM score above it is a candidate
   double window_mm = 40.0;                 // millimetres a window spans at the hand's median depth
   std::vector<double> scale_factors = {0.84, 1.0, 1.19};  // pyramid levels around that scale
   double depth_range_mm = 50.0;            // PreprocessDepth: mm per 100 grey levels
   // Added to the surface depth under a candidate to reach the fingertip site (the end of the
   // distal bone, inside the finger): measured on the training positives.
   double tip_depth_offset_mm = 0.0;
+  // The second stage (candidate_ranker.h); empty: candidates are ranked by their SVM score.
+  CandidateRanker ranker;
   std::string trained_with;                // the command line that produced the model
   std::string source;                      // file it was read from, for messages
 };
 
 // The on-disk format version SaveDetectorModel writes. LoadDetectorModel accepts it and every
-// earlier one: version 2 added signed_gradient (version 1 files are unsigned).
-inline constexpr int kDetectorModelFormatVersion = 2;
+// earlier one: version 2 added signed_gradient (version 1 files are unsigned), version 3 the
+// second stage's trees (earlier files have none).
+inline constexpr int kDetectorModelFormatVersion = 3;
 
 // Reads a model file (YAML). Throws handtrack::Error naming the file: missing, not YAML or
 // truncated, an unknown format version, a window size other than 32x32 (the paper's), a wrong number
-// of SVM weights for its HOG parameters, non-finite numbers.
+// of SVM weights for its HOG parameters or of numbers for its trees, a tree on a feature that does
+// not exist, non-finite numbers.
 DetectorModel LoadDetectorModel(const std::string& path);
 DetectorModel ParseDetectorModel(const std::string& yaml, const std::string& source);
 // The shipped model (config/fingertip_detector.yaml, embedded at build time).
@@ -80,7 +91,9 @@ struct DetectorOptions {
   // Candidates whose 3D positions are nearer than this are one fingertip (the lower score is
   // suppressed): about a fingertip's width.
   double nms_radius_mm = 15.0;
-  // The most candidates Detect returns (highest scores first); the palm filter picks from them.
+  // The most candidates Detect returns (highest SVM scores first); the second stage and the
+  // palm filter pick from them. With 40 or 60 the shipped model found no more held-out tips,
+  // with 10 0.3-0.6 pp fewer.
   int max_candidates = 20;
   // Radius around a candidate pixel whose hand depths give its surface depth (SurfaceDepth), mm.
   double depth_radius_mm = 4.0;
@@ -151,6 +164,14 @@ class FingertipDetector {
   std::vector<FingertipCandidate> DetectWindows(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
                                                 const Camera& camera, float threshold);
 
+  // The detector's choice of fingertips among `candidates` (Detect's, on the same image): the
+  // palm filter's distance range, then the model's second stage when it has one (every candidate
+  // re-scored, those at or below its threshold dropped), then SelectFingertips.
+  std::vector<FingertipCandidate> Select(std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
+                                         const cv::Mat& hand_mask, const Camera& camera,
+                                         const Eigen::Vector3d& palm_centre_mm,
+                                         const PalmDistanceOptions& palm) const;
+
   const DetectorModel& model() const { return model_; }
   Backend backend() const { return scorer_->backend(); }
 
@@ -160,6 +181,16 @@ class FingertipDetector {
   std::unique_ptr<HogScorer> scorer_;
   std::vector<HogLevelResult> results_;
 };
+
+// The candidates whose distance from the palm centre is in [palm.min_mm, palm.max_mm], each with
+// `ranker`'s score (computed from `depth_mm` and `hand_mask`, the image they were detected in;
+// an empty ranker keeps the SVM score), best first; those scoring at or below min_score are
+// dropped.
+std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, double tip_depth_offset_mm,
+                                               std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
+                                               const cv::Mat& hand_mask, const Camera& camera,
+                                               const Eigen::Vector3d& palm_centre_mm,
+                                               const PalmDistanceOptions& palm, float min_score);
 
 // Keeps the candidates whose distance from the palm centre is in [min_mm, max_mm], at most
 // max_fingertips of them, by score (best first).

@@ -17,7 +17,7 @@ TEST(TrainDetectorCli, HelpNamesTheFlags) {
   const auto r = RunHandtrack("train-detector --help");
   EXPECT_EQ(r.status, 0);
   for (const char* flag : {"--out", "--seed", "--frames", "--test-frames", "--cell-size", "--bins",
-                           "--unsigned-gradient", "--scales"}) {
+                           "--unsigned-gradient", "--scales", "--ranker-frames"}) {
     EXPECT_NE(r.out.find(flag), std::string::npos) << flag;
   }
 }
@@ -41,6 +41,23 @@ TEST(TrainDetectorCli, ShortRunWritesAModelThatReproducesFromItsSeed) {
   EXPECT_EQ(m.trained_with, "handtrack train-detector --out FILE --seed 5 --frames 7");
   EXPECT_EQ(static_cast<int>(m.svm.weights.size()), m.hog.DescriptorLength());
   EXPECT_NE(Slurp(a).find("# Reproduce with: handtrack train-detector"), std::string::npos);
+  // The second stage is trained by default, from its own frames, and its SVM threshold is the
+  // negative margin.
+  EXPECT_EQ(static_cast<int>(m.ranker.trees.size()), RankerTrainingOptions().rounds);
+  EXPECT_EQ(m.threshold, -1.0f);
+}
+
+// --ranker-frames 0 trains the SVM alone: no trees, the threshold tuned on the SVM score; the
+// command line names the flag, since it is not the default.
+TEST(TrainDetectorCli, RankerFramesZeroTrainsTheSvmAlone) {
+  const auto dir = TempDir("train_detector_no_ranker");
+  const std::string a = (dir / "a.yaml").string();
+  const auto r = RunHandtrack("train-detector --out " + a + " --frames 7 --test-frames 0 --ranker-frames 0");
+  ASSERT_EQ(r.status, 0) << r.err;
+  const DetectorModel m = LoadDetectorModel(a);
+  EXPECT_TRUE(m.ranker.empty());
+  EXPECT_NE(m.threshold, -1.0f);
+  EXPECT_EQ(m.trained_with, "handtrack train-detector --out FILE --seed 1 --frames 7 --ranker-frames 0");
 }
 
 // The HOG flags reach the model, and its trained_with names them so that it reproduces.
@@ -64,7 +81,7 @@ TEST(TrainDetectorCli, HogFlagsReachTheModelAndItsCommandLine) {
 TEST(TrainDetectorCli, BadHogFlagsAreOneLineErrors) {
   const auto dir = TempDir("train_detector_bad");
   const std::string a = (dir / "a.yaml").string();
-  for (const std::string flags : {"--cell-size 5", "--bins 40", "--scales 0"}) {
+  for (const std::string flags : {"--cell-size 5", "--bins 40", "--scales 0", "--ranker-frames -3"}) {
     const auto r = RunHandtrack("train-detector --out " + a + " --frames 7 " + flags);
     EXPECT_EQ(r.status, 1) << flags;
     EXPECT_TRUE(OneLine(r.err)) << flags << ": " << r.err;

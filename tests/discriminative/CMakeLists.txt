@@ -23,3 +23,6 @@ handtrack_add_test(NAME discriminative_estimator_test
 handtrack_add_test(NAME discriminative_config_test
   SOURCES discriminative_config_test.cc
   LIBS handtrack_discriminative)
+handtrack_add_test(NAME discriminative_ranker_test
+  SOURCES candidate_ranker_test.cc
+  LIBS handtrack_fingertips)

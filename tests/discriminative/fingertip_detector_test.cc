@@ -60,6 +60,18 @@ TEST(DetectorModel, DefaultLoadsAndSaveRoundTrips) {
   EXPECT_EQ(r.hog.cell_size, m.hog.cell_size);
   EXPECT_EQ(r.hog.bins, m.hog.bins);
   EXPECT_EQ(r.hog.signed_gradient, m.hog.signed_gradient);
+  ASSERT_FALSE(m.ranker.empty());
+  ASSERT_EQ(r.ranker.trees.size(), m.ranker.trees.size());
+  EXPECT_EQ(r.ranker.bias, m.ranker.bias);
+  EXPECT_EQ(r.ranker.threshold, m.ranker.threshold);
+  for (size_t t = 0; t < m.ranker.trees.size(); ++t) {
+    const RankerTree &a = r.ranker.trees[t], &b = m.ranker.trees[t];
+    EXPECT_EQ(a.feature, b.feature);
+    EXPECT_EQ(a.threshold, b.threshold);
+    EXPECT_EQ(a.child_feature, b.child_feature);
+    EXPECT_EQ(a.child_threshold, b.child_threshold);
+    EXPECT_EQ(a.leaf, b.leaf);
+  }
   EXPECT_EQ(r.source, path);
 }
 
@@ -100,31 +112,67 @@ TEST(DetectorModel, OtherWindowSizeIsOneClearError) {
 }
 
 // Format version 1 came before signed gradients: such a file is an unsigned-gradient model.
-TEST(DetectorModel, VersionOneFilesAreUnsignedAndUnknownVersionsAreErrors) {
+// Versions 1 and 2 came before the second stage: their candidates are ranked by the SVM score.
+TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
   const std::string good = TempPath("good.yaml").string();
   SaveDetectorModel(DefaultDetectorModel(), good);
   const std::string text = yaml::ReadFileText(good);
-  // `text` with its first `from` replaced by `to`.
-  auto with = [&](const std::string& from, const std::string& to) {
-    std::string t = text;
+  // `t` with its first `from` replaced by `to`.
+  auto with = [](std::string t, const std::string& from, const std::string& to) {
     const size_t at = t.find(from);
     EXPECT_NE(at, std::string::npos) << from;
     if (at != std::string::npos) t.replace(at, from.size(), to);
     return t;
   };
+  // `t` without its ranker (the fields from ranker_trees to the end).
+  auto without_ranker = [](std::string t) {
+    const size_t at = t.find("ranker_trees:");
+    EXPECT_NE(at, std::string::npos);
+    return at == std::string::npos ? t : t.substr(0, at);
+  };
   ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
-  std::string v1 = with("format_version: 2", "format_version: 1");
-  v1.erase(v1.find("signed_gradient: 1\n"), std::string("signed_gradient: 1\n").size());
-  const DetectorModel old = ParseDetectorModel(v1, "v1.yaml");
-  EXPECT_FALSE(old.hog.signed_gradient);
-  EXPECT_EQ(old.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v3 = ErrorOf([&] { ParseDetectorModel(with("format_version: 2", "format_version: 3"), "v3.yaml"); });
-  EXPECT_NE(v3.find("v3.yaml: format_version 3 is not supported"), std::string::npos) << v3;
-  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with("signed_gradient: 1\n", ""), "v2.yaml"); });
-  EXPECT_NE(no_sign.find("v2.yaml"), std::string::npos) << no_sign;
+  const std::string v2 = without_ranker(with(text, "format_version: 3", "format_version: 2"));
+  const DetectorModel two = ParseDetectorModel(v2, "v2.yaml");
+  EXPECT_TRUE(two.hog.signed_gradient);
+  EXPECT_TRUE(two.ranker.empty());
+  EXPECT_EQ(two.svm.weights, DefaultDetectorModel().svm.weights);
+  const std::string v1 = with(with(v2, "format_version: 2", "format_version: 1"), "signed_gradient: 1\n", "");
+  const DetectorModel one = ParseDetectorModel(v1, "v1.yaml");
+  EXPECT_FALSE(one.hog.signed_gradient);
+  EXPECT_TRUE(one.ranker.empty());
+  EXPECT_EQ(one.svm.weights, DefaultDetectorModel().svm.weights);
+  const std::string v4 = ErrorOf([&] { ParseDetectorModel(with(text, "format_version: 3", "format_version: 4"), "v4.yaml"); });
+  EXPECT_NE(v4.find("v4.yaml: format_version 4 is not supported"), std::string::npos) << v4;
+  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1\n", ""), "v3.yaml"); });
+  EXPECT_NE(no_sign.find("v3.yaml"), std::string::npos) << no_sign;
   EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
-  const std::string bad = ErrorOf([&] { ParseDetectorModel(with("signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
+  const std::string bad = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
   EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
+  // A version 3 file must say whether it has a second stage.
+  const std::string no_ranker = ErrorOf([&] { ParseDetectorModel(without_ranker(text), "r.yaml"); });
+  EXPECT_NE(no_ranker.find("r.yaml: missing field 'ranker_trees'"), std::string::npos) << no_ranker;
+}
+
+// The second stage's trees: a tree count that the numbers do not match, or a split on a feature
+// that does not exist, is one clear error naming the file.
+TEST(DetectorModel, BadRankerTreesAreErrors) {
+  DetectorModel m = DefaultDetectorModel();
+  ASSERT_GT(m.ranker.trees.size(), 1u);
+  const std::string path = TempPath("ranker.yaml").string();
+  SaveDetectorModel(m, path);
+  std::string text = yaml::ReadFileText(path);
+  const std::string count = "ranker_trees: " + std::to_string(m.ranker.trees.size());
+  ASSERT_NE(text.find(count), std::string::npos);
+  text.replace(text.find(count), count.size(), "ranker_trees: " + std::to_string(m.ranker.trees.size() + 1));
+  const std::string e = ErrorOf([&] { ParseDetectorModel(text, "more.yaml"); });
+  EXPECT_NE(e.find("more.yaml: ranker_nodes has " + std::to_string(10 * m.ranker.trees.size()) + " numbers"),
+            std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+
+  m.ranker.trees[1].child_feature[1] = kNumRankerFeatures;
+  SaveDetectorModel(m, path);
+  const std::string f = ErrorOf([&] { LoadDetectorModel(path); });
+  EXPECT_NE(f.find(path + ": ranker_nodes names a feature that does not exist"), std::string::npos) << f;
 }
 
 TEST(DetectorModel, WrongWeightCountIsAnError) {
@@ -218,11 +266,14 @@ TEST(FingertipDetector, CandidatesAreSuppressedAndOnTheHand) {
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.822 of 676 visible fingertips within 10 mm, mean error 2.28 mm, 0.98 false candidates per
-// frame after the palm filter (ground-truth palm centre); the model before it (8x8 cells, 9
-// unsigned bins) 0.726, 2.92 mm and 1.44. The bounds are those numbers rounded against us; the
-// method's recall target (>= 95 %) is not reached: curled fingers' tips, visible on the palm,
-// have no fingertip silhouette, and fingers pointing at the camera show none either.
+// 0.864 of 676 visible fingertips within 10 mm, mean error 2.32 mm, 0.69 false candidates per
+// frame after the palm filter (ground-truth palm centre). The same model's SVM alone, without the
+// second stage: 0.822, 2.28 mm and 0.98 (the model before, 8x8 cells and 9 unsigned bins: 0.726,
+// 2.92 mm and 1.44). The second stage moves no candidate: the 551 tips both find keep their
+// 2.28 mm, and the mean rises only by the 33 tips it adds (3.1 mm). The bounds are the
+// measurements rounded against us; the method's recall target (>= 95 %) is not reached: curled
+// fingers' tips, visible on the palm, have no fingertip silhouette (2.7 % of the visible tips lie
+// within the palm filter's 30 mm), and fingers pointing at the camera show none either.
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -230,9 +281,9 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.82);
-  EXPECT_LE(q.FalsePerFrame(), 1.0);
-  EXPECT_LE(q.mean_error_mm, 2.3);
+  EXPECT_GE(q.Recall(), 0.86);
+  EXPECT_LE(q.FalsePerFrame(), 0.7);
+  EXPECT_LE(q.mean_error_mm, 2.35);
 }
 
 class VulkanFingertipTest : public testing::VulkanTest {};
@@ -292,7 +343,7 @@ TEST(FingertipDetector, RealKinectFrame) {
   for (double& v : uvd) ASSERT_TRUE(static_cast<bool>(gt >> v));
   auto joint = [&](int j) { return cam.Unproject(Eigen::Vector2d(uvd[3 * j], uvd[3 * j + 1]), uvd[3 * j + 2]); };
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
-  const auto tips = SelectFingertips(det.Detect(depth, mask, cam), joint(13), PalmDistanceOptions());
+  const auto tips = det.Select(det.Detect(depth, mask, cam), depth, mask, cam, joint(13), PalmDistanceOptions());
   int found = 0;
   for (int j : {0, 2, 4, 6, 8}) {  // pinky, ring, middle, index, thumb tips
     double best = 1e9;
@@ -301,9 +352,9 @@ TEST(FingertipDetector, RealKinectFrame) {
     found += best <= 15.0 ? 1 : 0;
   }
   std::printf("NYU: %d of 5 fingertips within 15 mm (%zu candidates after the palm filter)\n", found, tips.size());
-  // Measured: pinky, middle, index and thumb within 3.6-5.5 mm; the ring tip's window ranks sixth,
-  // below a false candidate on the palm.
-  EXPECT_GE(found, 4);
+  // Measured: all five within 3.6-9.0 mm. With the SVM score alone (no second stage) the ring
+  // tip's window ranked sixth, below a false candidate on the palm, and 4 of 5 were found.
+  EXPECT_EQ(found, 5);
 }
 
 }  // namespace

@@ -114,10 +114,13 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
 // rendered hand's, on all seven hands, the palm's own length within 5 % too; a mismatched size
 // must also at least halve the default model's length error.
 // Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
-// the palm bone's error): scale 0.85 0.40 / 0.93 (4.42; -1.5 %), 0.92 0.67 / 1.16 (2.36; -2.7 %),
-// 1.08 0.40 / 1.13 (2.36; -1.2 %), 1.15 0.24 / 0.80 (4.42; -0.3 %); shape 1 0.71 / 1.57 (1.35;
-// -0.9 %), 2 1.13 / 2.63 (1.64; -1.7 %), 3 0.81 / 2.06 (0.62: that hand is close to the default
-// already, and the fit's scatter is larger than its difference; +0.9 %). Before the free-space term was limited to the hand's outline (and the
+// the palm bone's error): scale 0.85 0.10 / 0.28 (4.42; -0.2 %), 0.92 0.24 / 0.75 (2.36; +1.2 %),
+// 1.08 0.40 / 1.13 (2.36; -1.2 %), 1.15 0.45 / 1.66 (4.42; -1.6 %); shape 1 0.70 / 1.72 (1.35;
+// -1.2 %), 2 0.96 / 2.14 (1.64; +1.5 %), 3 0.64 / 1.41 (0.62: that hand is close to the default
+// already, and the fit's scatter is as large as its difference; -1.0 %). With the detector's SVM
+// alone (no second stage) the starts gave 0.40 / 0.93, 0.67 / 1.16, 0.40 / 1.13, 0.24 / 0.80,
+// 0.71 / 1.57, 1.13 / 2.63 and 0.81 / 2.06 (palm bone -2.7 to +0.9 %): which basin a fit ends in
+// depends on its starts. Before the free-space term was limited to the hand's outline (and the
 // fingers re-seeded, the palm length swept, the proportions held firmer): the palm bone -5.9 %
 // on the 0.85 hand and -9.4 % on shape 1.
 TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {

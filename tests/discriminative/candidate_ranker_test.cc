@@ -1,0 +1,173 @@
+// The detector's second stage (candidate_ranker.h): what its features see of a tip and of a point
+// along the finger, that boosting learns a rule and is deterministic, and that a model's trees
+// decide which candidates FingertipDetector::Select keeps and in which order.
+#include "discriminative/candidate_ranker.h"
+
+#include <gtest/gtest.h>
+
+#include <random>
+
+#include "discriminative/fingertip_detector.h"
+
+namespace handtrack {
+namespace {
+
+// A 320x240 depth camera at the world origin, 300 px focal length.
+Camera TestCamera() {
+  Camera c;
+  c.name = "test_depth";
+  c.kind = CameraKind::kDepth;
+  c.width = 320;
+  c.height = 240;
+  c.K << 300, 0, 160, 0, 300, 120, 0, 0, 1;
+  return c;
+}
+
+// A flat hand at 400 mm (0.75 px per mm): an 80x80 px palm centred on (160, 160) and one finger,
+// 16 px wide, from the palm's top edge (y = 120) up to y = 40.
+struct FlatHand {
+  cv::Mat depth = cv::Mat(240, 320, CV_32FC1, cv::Scalar(0));
+  cv::Mat mask = cv::Mat(240, 320, CV_8UC1, cv::Scalar(0));
+  FlatHand() {
+    const cv::Rect palm(120, 120, 80, 80), finger(152, 40, 16, 80);
+    for (const cv::Rect& r : {palm, finger}) {
+      depth(r).setTo(400.0f);
+      mask(r).setTo(255);
+    }
+  }
+};
+
+FingertipCandidate At(const Camera& camera, double u, double v, double z_mm, float svm_score = 0.5f) {
+  FingertipCandidate c;
+  c.pixel = cv::Point2f(static_cast<float>(u), static_cast<float>(v));
+  c.position_mm = camera.Unproject(Eigen::Vector2d(u, v), z_mm);
+  c.svm_score = c.score = svm_score;
+  c.scale = 1.0f;
+  return c;
+}
+
+TEST(CandidateFeatures, TellTheFingersEndFromItsMiddle) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  // Candidates' positions are fingertip sites, 8 mm behind the surface they were found on.
+  const FingertipCandidate tip = At(camera, 159.5, 40, 408, 0.7f), middle = At(camera, 159.5, 80, 408, 0.9f);
+  const RankerFeatures t = CandidateFeatures(hand.depth, hand.mask, camera, tip, palm_centre, 8.0, 3);
+  const RankerFeatures m = CandidateFeatures(hand.depth, hand.mask, camera, middle, palm_centre, 8.0, 1);
+  EXPECT_FLOAT_EQ(t[kSvmScore], 0.7f);
+  EXPECT_FLOAT_EQ(t[kSvmRank], 3.0f);
+  EXPECT_NEAR(t[kPalmDistance], (tip.position_mm - palm_centre).norm(), 1e-3);
+  // An 8 mm disc (6 px) in the middle of a 16 px finger is all hand, and all of it near the
+  // candidate's surface; at the finger's end half of it is.
+  EXPECT_FLOAT_EQ(m[kHand8], 1.0f);
+  EXPECT_FLOAT_EQ(m[kNear8], 1.0f);
+  EXPECT_NEAR(t[kHand8], 0.5f, 0.1f);
+  // The hand goes on beyond the middle, away from the palm, and not beyond the end.
+  EXPECT_FLOAT_EQ(m[kBeyond12], 1.0f);
+  EXPECT_FLOAT_EQ(t[kBeyond12], 0.0f);
+  EXPECT_FLOAT_EQ(t[kBeyond24], 0.0f);
+  EXPECT_LT(t[kHand22], m[kHand22]);
+  // A flat hand: no relief.
+  EXPECT_FLOAT_EQ(t[kRelief], 0.0f);
+  // A finger 30 mm in front of the palm: seen from its base, the ring around it is 30 mm behind.
+  cv::Mat raised = hand.depth.clone();
+  raised(cv::Rect(152, 40, 16, 80)).setTo(370.0f);
+  const FingertipCandidate base = At(camera, 159.5, 112, 378);
+  EXPECT_NEAR(CandidateFeatures(raised, hand.mask, camera, base, palm_centre, 8.0, 0)[kRelief], 30.0f, 1e-3);
+}
+
+// Samples whose label is an AND of two features (a tip: little hand around it, far from the palm):
+// depth-two trees can learn it exactly, and training twice gives the same trees.
+TEST(CandidateRanker, LearnsATwoFeatureRuleDeterministically) {
+  std::mt19937 rng(7);
+  std::uniform_real_distribution<float> share(0, 1), distance(30, 160), noise(-1, 1);
+  auto sample = [&](RankerFeatures* x) {
+    for (float& v : *x) v = noise(rng);
+    (*x)[kHand14] = share(rng);
+    (*x)[kPalmDistance] = distance(rng);
+    return static_cast<uint8_t>((*x)[kHand14] < 0.5f && (*x)[kPalmDistance] > 70.0f);
+  };
+  std::vector<RankerFeatures> x(3000);
+  std::vector<uint8_t> y(x.size());
+  for (size_t i = 0; i < x.size(); ++i) y[i] = sample(&x[i]);
+  RankerTrainingOptions options;
+  options.rounds = 60;
+  const CandidateRanker a = TrainCandidateRanker(x, y, options), b = TrainCandidateRanker(x, y, options);
+  ASSERT_EQ(a.trees.size(), 60u);
+  for (size_t t = 0; t < a.trees.size(); ++t) {
+    EXPECT_EQ(a.trees[t].feature, b.trees[t].feature);
+    EXPECT_EQ(a.trees[t].threshold, b.trees[t].threshold);
+    EXPECT_EQ(a.trees[t].leaf, b.trees[t].leaf);
+  }
+  int right = 0;
+  const int n = 2000;
+  for (int i = 0; i < n; ++i) {
+    RankerFeatures s;
+    const uint8_t label = sample(&s);
+    right += (a.Score(s) > 0) == (label == 1) ? 1 : 0;
+  }
+  EXPECT_GE(right, 0.97 * n) << right << " of " << n;
+  // The first split is on one of the rule's two features.
+  EXPECT_TRUE(a.trees[0].feature == kHand14 || a.trees[0].feature == kPalmDistance) << a.trees[0].feature;
+}
+
+// A score is the bias plus one leaf per tree, chosen by the tree's two splits.
+TEST(CandidateRanker, ScoreIsTheBiasPlusTheLeaves) {
+  RankerTree t;
+  t.feature = kPalmDistance;
+  t.threshold = 60;
+  t.child_feature = {kHand8, kBeyond12};
+  t.child_threshold = {0.5f, 0.5f};
+  t.leaf = {1, 2, 3, 4};
+  CandidateRanker r;
+  r.bias = 0.25f;
+  r.trees = {t, t};
+  RankerFeatures x{};
+  x[kPalmDistance] = 80;
+  x[kBeyond12] = 0.2f;  // right, then left: leaf 3
+  EXPECT_FLOAT_EQ(r.Score(x), 0.25f + 2 * 3);
+  x[kPalmDistance] = 40;
+  x[kHand8] = 0.9f;  // left, then right: leaf 2
+  EXPECT_FLOAT_EQ(r.Score(x), 0.25f + 2 * 2);
+}
+
+// With trees in the model, Select keeps what they score above their threshold, best first, within
+// the palm filter's range; without, the SVM score ranks.
+TEST(FingertipDetectorSelect, TheTreesDecideWhatIsKept) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  const std::vector<FingertipCandidate> candidates = {
+      At(camera, 159.5, 80, 408, 0.9f),   // along the finger, 80 px (107 mm) from the palm centre
+      At(camera, 159.5, 44, 408, 0.2f),   // the finger's end (155 mm out): nothing beyond it
+      At(camera, 190, 190, 408, 0.8f),    // on the palm, 57 mm from its centre
+      At(camera, 160, 165, 408, 1.5f)};   // 7 mm from the palm centre: the palm filter drops it
+  DetectorModel model = DefaultDetectorModel();
+  model.ranker = CandidateRanker();
+  FingertipDetector svm_only(model, DetectorOptions(), Backend::kCpu, nullptr);
+  const auto by_svm = svm_only.Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
+  ASSERT_EQ(by_svm.size(), 3u);
+  EXPECT_FLOAT_EQ(by_svm[0].score, 0.9f);
+  EXPECT_FLOAT_EQ(by_svm[1].score, 0.8f);
+  EXPECT_FLOAT_EQ(by_svm[2].score, 0.2f);
+
+  // One tree: nothing beyond (a tip) scores +2, hand beyond -1 far out and -2 near the palm.
+  RankerTree t;
+  t.feature = kBeyond12;
+  t.threshold = 0.5f;
+  t.child_feature = {kPalmDistance, kPalmDistance};
+  t.child_threshold = {70, 70};
+  t.leaf = {2, 2, -2, -1};
+  model.ranker.trees = {t};
+  model.ranker.threshold = -1.5f;
+  FingertipDetector ranked(model, DetectorOptions(), Backend::kCpu, nullptr);
+  const auto kept = ranked.Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
+  ASSERT_EQ(kept.size(), 2u);
+  EXPECT_FLOAT_EQ(kept[0].svm_score, 0.2f);  // the end of the finger first
+  EXPECT_FLOAT_EQ(kept[0].score, 2.0f);
+  EXPECT_FLOAT_EQ(kept[1].svm_score, 0.9f);
+  EXPECT_FLOAT_EQ(kept[1].score, -1.0f);
+}
+
+}  // namespace
+}  // namespace handtrack
