@@ -262,11 +262,11 @@ LinearSvm TrainLinearSvm(const std::vector<float>& x, const std::vector<int>& y,
 
 namespace {
 
-// The ranker's samples: every candidate of `detector` on `frames` within the palm filter's range
+// The ranker's samples: every candidate (Detect's, per frame) within the palm filter's range
 // (ground-truth palm centre), labelled 1 when within 10 mm of a visible fingertip.
-void CollectRankerSamples(const FingertipDetector& detector, const std::vector<std::vector<FingertipCandidate>>& candidates,
+void CollectRankerSamples(const std::vector<std::vector<FingertipCandidate>>& candidates,
                           const std::vector<LabelledDepthFrame>& frames, const Camera& camera,
-                          std::vector<RankerFeatures>* x, std::vector<uint8_t>* y) {
+                          double tip_depth_offset_mm, std::vector<RankerFeatures>* x, std::vector<uint8_t>* y) {
   const PalmDistanceOptions palm;
   for (size_t i = 0; i < frames.size(); ++i) {
     const LabelledDepthFrame& f = frames[i];
@@ -276,8 +276,8 @@ void CollectRankerSamples(const FingertipDetector& detector, const std::vector<s
                        -std::numeric_limits<float>::infinity());
     for (size_t k = 0; k < ranked.size(); ++k) {
       const FingertipCandidate& c = ranked[k];
-      x->push_back(CandidateFeatures(f.depth_mm, f.hand_mask, camera, c, f.palm_centre,
-                                     detector.model().tip_depth_offset_mm, static_cast<int>(k)));
+      x->push_back(CandidateFeatures(f.depth_mm, f.hand_mask, camera, c, f.palm_centre, tip_depth_offset_mm,
+                                     static_cast<int>(k)));
       bool tip = false;
       for (int t = 0; t < 5; ++t) tip = tip || (f.visible[t] && (c.position_mm - f.tips[t]).norm() <= 10.0);
       y->push_back(tip ? 1 : 0);
@@ -306,7 +306,7 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
       RenderLabelledFrames(DefaultHandModel(), camera, o.seed + 6000, o.ranker_frames);
   std::vector<RankerFeatures> x;
   std::vector<uint8_t> y;
-  CollectRankerSamples(det, DetectAll(det, frames, camera), frames, camera, &x, &y);
+  CollectRankerSamples(DetectAll(det, frames, camera), frames, camera, m->tip_depth_offset_mm, &x, &y);
   m->ranker = TrainCandidateRanker(x, y, o.ranker);
   log("ranker: " + std::to_string(m->ranker.trees.size()) + " trees on " + std::to_string(x.size()) +
       " candidates of " + std::to_string(frames.size()) + " frames");
