@@ -65,7 +65,9 @@ RankerFeatures CandidateFeatures(const cv::Mat& depth_mm, const cv::Mat& hand_ma
                                  double tip_depth_offset_mm, int rank) {
   RankerFeatures f{};
   const double z = camera.ToCamera(candidate.position_mm).z();
-  const double px_per_mm = camera.MeanFocal() / z;
+  // A candidate not in front of the camera (not one of Detect's) has no neighbourhood: its discs
+  // shrink to the one pixel under it.
+  const double px_per_mm = z > 1.0 ? camera.MeanFocal() / z : 0.0;
   const double surface = z - tip_depth_offset_mm;
   const cv::Point2d p(candidate.pixel.x, candidate.pixel.y);
   f[kSvmScore] = candidate.svm_score;

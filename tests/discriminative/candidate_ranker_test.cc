@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <cmath>
 #include <random>
 
 #include "discriminative/fingertip_detector.h"
@@ -74,6 +75,18 @@ TEST(CandidateFeatures, TellTheFingersEndFromItsMiddle) {
   raised(cv::Rect(152, 40, 16, 80)).setTo(370.0f);
   const FingertipCandidate base = At(camera, 159.5, 112, 378);
   EXPECT_NEAR(CandidateFeatures(raised, hand.mask, camera, base, palm_centre, 8.0, 0)[kRelief], 30.0f, 1e-3);
+}
+
+// A candidate given from elsewhere, behind the camera or at its centre, still gets finite features.
+TEST(CandidateFeatures, ACandidateNotInFrontOfTheCameraIsFinite) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  for (const double z : {0.0, -50.0}) {
+    FingertipCandidate c = At(camera, 159.5, 80, 408);
+    c.position_mm.z() = z;
+    for (float v : CandidateFeatures(hand.depth, hand.mask, camera, c, palm_centre, 8.0, 0)) EXPECT_TRUE(std::isfinite(v)) << z;
+  }
 }
 
 // Samples whose label is an AND of two features (a tip: little hand around it, far from the palm):
