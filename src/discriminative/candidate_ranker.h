@@ -11,9 +11,12 @@
 // candidates above the SVM's negative margin, score > -1, re-scored by trees trained on the
 // candidates of 420 frames of seed 6001), after the palm filter: recall within 10 mm
 // 0.827/0.822/0.836 (the same SVM alone, its threshold tuned for it) -> 0.861/0.864/0.882, false
-// candidates per frame 0.83/0.98/0.95 -> 0.54/0.69/0.72. What is left is mostly not the ranking:
-// all 20 candidates hold 0.91 of the visible tips (seed 2001, 70 frames), and 2.7 % of the
-// visible tips lie within the palm filter's 30 mm of the palm centre.
+// candidates per frame 0.83/0.98/0.95 -> 0.54/0.69/0.72. What is left is mostly in telling the
+// candidates apart: 2.7 % of the visible tips lie within the palm filter's 30 mm of the palm
+// centre, but before non-maximum suppression the SVM's local maxima above -1 lie within 10 mm of
+// 95.0 and 94.5 % of the visible tips (seeds 2001 and 4001; the 20 kept after it: 92.3 and
+// 93.5 %), and these trees trained on all of them, suppressed after ranking, found only 0.2-1.2
+// points more: the features below do not tell the remaining tips from knuckles.
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),
