@@ -10,49 +10,59 @@
 namespace handtrack {
 namespace {
 
-// Shares of a disc (radius_px around centre) that are hand, and hand near surface_mm.
+// Shares of a disc that are hand, and hand near a surface depth.
 struct DiscShares {
   float hand = 0, near = 0;
 };
 
-DiscShares Disc(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& centre, double radius_px,
-                double surface_mm) {
+// What one pass over the pixels around `centre` sees: per radius in radii_px, the shares of its
+// disc that are hand and hand within kNearSurfaceMm of surface_mm (pixels outside the image count
+// as not hand); and the hand depths whose distance from centre lies in [ring_px.first,
+// ring_px.second] (none when the ring is empty, first > second).
+struct Neighbourhood {
+  std::vector<DiscShares> discs;
+  std::vector<float> ring;
+};
+
+Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& centre,
+                     const std::vector<double>& radii_px, double surface_mm,
+                     std::pair<double, double> ring_px = {1.0, 0.0}) {
   const int cx = static_cast<int>(std::lround(centre.x)), cy = static_cast<int>(std::lround(centre.y));
-  const int r = std::max(1, static_cast<int>(radius_px));
-  const double r2 = std::max(1.0, radius_px * radius_px);
-  int all = 0, hand = 0, near = 0;
-  for (int dy = -r; dy <= r; ++dy) {
-    for (int dx = -r; dx <= r; ++dx) {
-      if (dx * dx + dy * dy > r2) continue;
-      ++all;  // pixels outside the image count as not hand
+  // A disc holds the pixels within its radius, at least the centre's four neighbours.
+  std::vector<double> r2(radii_px.size());
+  int reach = static_cast<int>(std::max(0.0, ring_px.second));
+  for (size_t k = 0; k < radii_px.size(); ++k) {
+    r2[k] = std::max(1.0, radii_px[k] * radii_px[k]);
+    reach = std::max(reach, std::max(1, static_cast<int>(radii_px[k])));
+  }
+  const double ring_lo = ring_px.first * ring_px.first, ring_hi = ring_px.second * ring_px.second;
+  std::vector<int> all(radii_px.size(), 0), hand(radii_px.size(), 0), near(radii_px.size(), 0);
+  Neighbourhood n;
+  for (int dy = -reach; dy <= reach; ++dy) {
+    for (int dx = -reach; dx <= reach; ++dx) {
+      const double d2 = dx * dx + dy * dy;
       const int x = cx + dx, y = cy + dy;
-      if (x < 0 || y < 0 || x >= depth_mm.cols || y >= depth_mm.rows) continue;
-      const float z = depth_mm.at<float>(y, x);
-      if (hand_mask.at<uint8_t>(y, x) == 0 || !(z > 0.f)) continue;
-      ++hand;
-      near += std::abs(z - surface_mm) < kNearSurfaceMm ? 1 : 0;
+      const bool inside = x >= 0 && y >= 0 && x < depth_mm.cols && y < depth_mm.rows;
+      const float z = inside ? depth_mm.at<float>(y, x) : 0.f;
+      const bool is_hand = inside && hand_mask.at<uint8_t>(y, x) != 0 && z > 0.f;
+      const bool is_near = is_hand && std::abs(z - surface_mm) < kNearSurfaceMm;
+      for (size_t k = 0; k < radii_px.size(); ++k) {
+        if (d2 > r2[k]) continue;
+        ++all[k];
+        hand[k] += is_hand ? 1 : 0;
+        near[k] += is_near ? 1 : 0;
+      }
+      if (is_hand && d2 >= ring_lo && d2 <= ring_hi) n.ring.push_back(z);
     }
   }
-  return {static_cast<float>(hand) / all, static_cast<float>(near) / all};
+  for (size_t k = 0; k < radii_px.size(); ++k) {
+    n.discs.push_back({static_cast<float>(hand[k]) / all[k], static_cast<float>(near[k]) / all[k]});
+  }
+  return n;
 }
 
-// Median hand depth in the ring [inner_px, outer_px] around centre minus surface_mm; 0 without
-// hand pixels there.
-float Relief(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& centre, double inner_px,
-             double outer_px, double surface_mm) {
-  const int cx = static_cast<int>(std::lround(centre.x)), cy = static_cast<int>(std::lround(centre.y));
-  const int r = static_cast<int>(outer_px);
-  std::vector<float> ring;
-  for (int dy = -r; dy <= r; ++dy) {
-    for (int dx = -r; dx <= r; ++dx) {
-      const double d2 = dx * dx + dy * dy;
-      if (d2 > outer_px * outer_px || d2 < inner_px * inner_px) continue;
-      const int x = cx + dx, y = cy + dy;
-      if (x < 0 || y < 0 || x >= depth_mm.cols || y >= depth_mm.rows) continue;
-      const float z = depth_mm.at<float>(y, x);
-      if (hand_mask.at<uint8_t>(y, x) != 0 && z > 0.f) ring.push_back(z);
-    }
-  }
+// The median of the ring's depths minus surface_mm (clipped to +-60 mm); 0 for an empty ring.
+float Relief(std::vector<float> ring, double surface_mm) {
   if (ring.empty()) return 0.f;
   std::nth_element(ring.begin(), ring.begin() + ring.size() / 2, ring.end());
   return std::clamp(static_cast<float>(ring[ring.size() / 2] - surface_mm), -60.f, 60.f);
@@ -74,13 +84,15 @@ RankerFeatures CandidateFeatures(const cv::Mat& depth_mm, const cv::Mat& hand_ma
   f[kPalmDistance] = static_cast<float>((candidate.position_mm - palm_centre_mm).norm());
   f[kPyramidScale] = candidate.scale;
   f[kSvmRank] = static_cast<float>(rank);
+  // The 8, 14 and 22 mm discs and the 12-20 mm ring in one pass.
+  const Neighbourhood around = Survey(depth_mm, hand_mask, p, {8.0 * px_per_mm, 14.0 * px_per_mm, 22.0 * px_per_mm},
+                                      surface, {12.0 * px_per_mm, 20.0 * px_per_mm});
   const std::array<std::pair<int, int>, 3> discs = {{{kHand8, kNear8}, {kHand14, kNear14}, {kHand22, kNear22}}};
-  const std::array<double, 3> radii_mm = {8.0, 14.0, 22.0};
   for (size_t i = 0; i < discs.size(); ++i) {
-    const DiscShares s = Disc(depth_mm, hand_mask, p, radii_mm[i] * px_per_mm, surface);
-    f[discs[i].first] = s.hand;
-    f[discs[i].second] = s.near;
+    f[discs[i].first] = around.discs[i].hand;
+    f[discs[i].second] = around.discs[i].near;
   }
+  f[kRelief] = Relief(around.ring, surface);
   // "Beyond": along the image direction from the palm centre through the candidate.
   Eigen::Vector2d palm_px;
   Eigen::Vector2d u = Eigen::Vector2d::Zero();
@@ -90,9 +102,8 @@ RankerFeatures CandidateFeatures(const cv::Mat& depth_mm, const cv::Mat& hand_ma
   }
   for (const auto& [feature, along_mm] : {std::pair{kBeyond12, 12.0}, std::pair{kBeyond24, 24.0}}) {
     const cv::Point2d q(p.x + u.x() * along_mm * px_per_mm, p.y + u.y() * along_mm * px_per_mm);
-    f[feature] = Disc(depth_mm, hand_mask, q, 6.0 * px_per_mm, surface).near;
+    f[feature] = Survey(depth_mm, hand_mask, q, {6.0 * px_per_mm}, surface).discs[0].near;
   }
-  f[kRelief] = Relief(depth_mm, hand_mask, p, 12.0 * px_per_mm, 20.0 * px_per_mm, surface);
   return f;
 }
 
