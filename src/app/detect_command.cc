@@ -53,12 +53,7 @@ Camera SingleImageCamera(const DetectOptions& o, const cv::Mat& depth) {
   if (bad(o.depth_scale) || o.depth_scale <= 0) {
     throw Error("--depth-scale: must be positive millimetres per depth unit");
   }
-  Camera camera;
-  camera.name = "depth";
-  camera.kind = CameraKind::kDepth;
-  camera.width = depth.cols;
-  camera.height = depth.rows;
-  camera.K << o.fx, 0, o.cx, 0, o.fy, o.cy, 0, 0, 1;
+  Camera camera = PinholeDepthCamera("depth", depth.cols, depth.rows, o.fx, o.fy, o.cx, o.cy);
   camera.depth_unit_mm = o.depth_scale;
   return camera;
 }

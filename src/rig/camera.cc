@@ -91,4 +91,15 @@ Eigen::Vector3d Camera::Unproject(const Eigen::Vector2d& pixel, double depth_mm)
   return R.transpose() * (pc - t);
 }
 
+Camera PinholeDepthCamera(const std::string& name, int width, int height, double fx, double fy, double cx,
+                          double cy) {
+  Camera c;
+  c.name = name;
+  c.kind = CameraKind::kDepth;
+  c.width = width;
+  c.height = height;
+  c.K << fx, 0, cx, 0, fy, cy, 0, 0, 1;
+  return c;
+}
+
 }  // namespace handtrack

@@ -68,4 +68,9 @@ struct Camera {
   }
 };
 
+// A depth camera at the world origin (its frame is the world frame, as in Dexter 1) with pinhole
+// intrinsics and no distortion: a single depth image's camera, given only its intrinsics.
+Camera PinholeDepthCamera(const std::string& name, int width, int height, double fx, double fy, double cx,
+                          double cy);
+
 }  // namespace handtrack

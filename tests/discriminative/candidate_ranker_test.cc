@@ -14,15 +14,7 @@ namespace handtrack {
 namespace {
 
 // A 320x240 depth camera at the world origin, 300 px focal length.
-Camera TestCamera() {
-  Camera c;
-  c.name = "test_depth";
-  c.kind = CameraKind::kDepth;
-  c.width = 320;
-  c.height = 240;
-  c.K << 300, 0, 160, 0, 300, 120, 0, 0, 1;
-  return c;
-}
+Camera TestCamera() { return PinholeDepthCamera("test_depth", 320, 240, 300, 300, 160, 120); }
 
 // A flat hand at 400 mm (0.75 px per mm): an 80x80 px palm centred on (160, 160) and one finger,
 // 16 px wide, from the palm's top edge (y = 120) up to y = 40.

@@ -332,12 +332,7 @@ TEST(FingertipDetector, RealKinectFrame) {
     if (stats.at<int>(i, cv::CC_STAT_AREA) > stats.at<int>(blob, cv::CC_STAT_AREA)) blob = i;
   }
   const cv::Mat mask = labels == blob;
-  Camera cam;
-  cam.name = "nyu_kinect";
-  cam.kind = CameraKind::kDepth;
-  cam.width = 640;
-  cam.height = 480;
-  cam.K << 588.03, 0, 320, 0, 587.07, 240, 0, 0, 1;
+  const Camera cam = PinholeDepthCamera("nyu_kinect", 640, 480, 588.03, 587.07, 320, 240);
   std::ifstream gt(dir + "/nyu_test_frame1_gt_uvd.txt");
   std::vector<double> uvd(42);
   for (double& v : uvd) ASSERT_TRUE(static_cast<bool>(gt >> v));
