@@ -131,7 +131,8 @@ void BM_HogSvmOpenCvBaseline(benchmark::State& state) {
 }
 BENCHMARK(BM_HogSvmOpenCvBaseline)->Unit(benchmark::kMillisecond);
 
-// The whole fingertip detection of one frame: range(0) 0 = CPU, 1 = Vulkan.
+// The whole fingertip detection of one frame (pyramid, scores, the second stage, suppression, palm
+// filter): range(0) 0 = CPU, 1 = Vulkan.
 void BM_FingertipDetection(benchmark::State& state) {
   gpu::Context* ctx = state.range(0) == 1 ? BenchVulkanContext() : nullptr;
   if (state.range(0) == 1 && ctx == nullptr) {
@@ -140,10 +141,13 @@ void BM_FingertipDetection(benchmark::State& state) {
   }
   const Frame& f = DepthFrame();
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), ctx ? Backend::kVulkan : Backend::kCpu, ctx);
-  std::vector<FingertipCandidate> tips = SelectFingertips(det.Detect(f.depth_mm, f.mask, f.camera), f.palm_centre,
-                                                          PalmDistanceOptions());
+  auto detect = [&] {
+    return det.Select(det.Detect(f.depth_mm, f.mask, f.camera), f.depth_mm, f.mask, f.camera, f.palm_centre,
+                      PalmDistanceOptions());
+  };
+  std::vector<FingertipCandidate> tips = detect();
   for (auto _ : state) {
-    tips = SelectFingertips(det.Detect(f.depth_mm, f.mask, f.camera), f.palm_centre, PalmDistanceOptions());
+    tips = detect();
     benchmark::DoNotOptimize(tips.data());
   }
   state.counters["fingertips"] = static_cast<double>(tips.size());

@@ -28,7 +28,7 @@ struct TrainDetectorOptions {
   bool unsigned_gradient = !DetectorTrainingOptions().hog.signed_gradient;
   std::vector<double> scales = DetectorTrainingOptions().scale_factors;
   int ranker_frames = 0;
-  bool ranker_frames_given = false;  // else three quarters of frames
+  bool ranker_frames_given = false;  // else one and a half times frames
 };
 
 // The command line that reproduces a model: the flags that differ from their defaults.
@@ -63,7 +63,7 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   t.hog = HogParams::WithCells(o.cell_size, o.bins, !o.unsigned_gradient);
   CheckHogParams(t.hog, "--cell-size / --bins");
   t.scale_factors = o.scales;
-  t.ranker_frames = o.ranker_frames_given ? o.ranker_frames : 3 * o.frames / 4;  // 420 for the default 560
+  t.ranker_frames = o.ranker_frames_given ? o.ranker_frames : 3 * o.frames / 2;  // 840 for the default 560
   for (double s : o.scales) {
     if (!(s > 0.1 && s < 10)) throw Error("--scales: each factor must be in (0.1, 10)");
   }
@@ -99,8 +99,14 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
     everything.min_mm = 0;
     everything.max_mm = 1e9;
     everything.max_fingertips = DetectorOptions().max_candidates;
+    // The SVM's own best candidates, suppressed by its score (what Detect returns without a second
+    // stage on local maxima).
+    for (auto& c : candidates) {
+      c = SuppressNonMaxima(std::move(c), DetectorOptions().nms_radius_mm, DetectorOptions().max_candidates);
+    }
     const DetectionQuality all = EvaluateCandidates(candidates, frames, everything, 10.0, -1e30f).all;
-    std::printf("  before the palm filter (up to %d candidates): recall %.3f, %.2f false candidates per frame\n",
+    std::printf("  the SVM alone before the palm filter (up to %d candidates): recall %.3f, %.2f false candidates "
+                "per frame\n",
                 DetectorOptions().max_candidates, all.Recall(), all.FalsePerFrame());
   }
   return 0;
@@ -135,8 +141,8 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
       ->expected(1, 8);
   CLI::Option* ranker_frames = cmd->add_option("--ranker-frames", o->ranker_frames,
                   "Frames (seed+6000) whose candidates train the second stage, boosted trees that re-score "
-                  "the SVM's candidates from their depth neighbourhood (0 = none: the SVM score ranks; "
-                  "default: three quarters of --frames)");
+                  "the SVM's local maxima from their depth neighbourhood before non-maximum suppression "
+                  "(0 = none: the SVM score ranks; default: one and a half times --frames)");
   cmd->callback([run, o, ranker_frames] {
     o->ranker_frames_given = ranker_frames->count() > 0;
     *run = [o] { return RunTrainDetector(*o); };

@@ -6,6 +6,7 @@
 #include <numeric>
 
 #include "discriminative/fingertip_detector.h"
+#include "handtrack/error.h"
 
 namespace handtrack {
 namespace {
@@ -68,6 +69,58 @@ float Relief(std::vector<float> ring, double surface_mm) {
   return std::clamp(static_cast<float>(ring[ring.size() / 2] - surface_mm), -60.f, 60.f);
 }
 
+// Hand depth at `pixel` (rounded), 0 where it is off the image, off the mask or unmeasured.
+float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, double x, double y) {
+  const int u = static_cast<int>(std::lround(x)), v = static_cast<int>(std::lround(y));
+  if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows || hand_mask.at<uint8_t>(v, u) == 0) return 0.f;
+  const float z = depth_mm.at<float>(v, u);
+  return z > 0.f ? z : 0.f;
+}
+
+// How far the hand goes on from `start` along the unit image direction `dir`, mm (see kRayOutward):
+// one-pixel steps up to kRayReachMm, ending before the first step off the hand or across a depth
+// jump.
+float RayLength(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& start, double angle,
+                double px_per_mm) {
+  const double dx = std::cos(angle), dy = std::sin(angle);
+  float previous = 0.f, length = 0.f;
+  for (double r = 0; r <= kRayReachMm * px_per_mm; r += 1.0) {
+    const float z = HandDepthAt(depth_mm, hand_mask, start.x + dx * r, start.y + dy * r);
+    if (z == 0.f || (previous > 0.f && std::abs(z - previous) > kRayDepthJumpMm)) break;
+    previous = z;
+    length = static_cast<float>(r / px_per_mm);
+  }
+  return length;
+}
+
+void AddRays(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& p, double outward,
+             double px_per_mm, RankerFeatures* f) {
+  std::array<float, kNumRays> rays{};
+  for (int k = 0; k < kNumRays; ++k) {
+    rays[k] = px_per_mm > 0 ? RayLength(depth_mm, hand_mask, p, outward + 2 * M_PI * k / kNumRays, px_per_mm) : 0.f;
+  }
+  (*f)[kRayOutward] = rays[0];
+  (*f)[kRayInward] = rays[kNumRays / 2];
+  (*f)[kRaySideways] = std::min(rays[kNumRays / 4], rays[3 * kNumRays / 4]);
+  std::sort(rays.begin(), rays.end());
+  for (int k = 0; k < kNumSortedRays; ++k) {
+    // The shortest, every second one, the longest: 0, 2, ..., 12, 15 of 16.
+    (*f)[kRaySorted + k] = rays[k + 1 < kNumSortedRays ? 2 * k : kNumRays - 1];
+  }
+}
+
+void AddPolarDepths(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& p, double outward,
+                    double px_per_mm, double surface_mm, RankerFeatures* f) {
+  for (int i = 0; i < kNumPolarRadii; ++i) {
+    for (int k = 0; k < kNumPolarAngles; ++k) {
+      const double a = outward + 2 * M_PI * k / kNumPolarAngles, r = kPolarRadiiMm[i] * px_per_mm;
+      const float z = HandDepthAt(depth_mm, hand_mask, p.x + std::cos(a) * r, p.y + std::sin(a) * r);
+      (*f)[kPolarDepth + i * kNumPolarAngles + k] =
+          z > 0.f ? std::clamp(static_cast<float>(z - surface_mm), -40.f, 40.f) : kPolarNotHand;
+    }
+  }
+}
+
 }  // namespace
 
 RankerFeatures CandidateFeatures(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const Camera& camera,
@@ -104,6 +157,9 @@ RankerFeatures CandidateFeatures(const cv::Mat& depth_mm, const cv::Mat& hand_ma
     const cv::Point2d q(p.x + u.x() * along_mm * px_per_mm, p.y + u.y() * along_mm * px_per_mm);
     f[feature] = Survey(depth_mm, hand_mask, q, {6.0 * px_per_mm}, surface).discs[0].near;
   }
+  const double outward = std::atan2(u.y(), u.x());
+  AddRays(depth_mm, hand_mask, p, outward, px_per_mm, &f);
+  AddPolarDepths(depth_mm, hand_mask, p, outward, px_per_mm, surface, &f);
   return f;
 }
 
@@ -129,26 +185,56 @@ struct Split {
   double gain = 0;
 };
 
-Split BestSplit(const std::vector<RankerFeatures>& x, const std::vector<int>& index, const std::vector<double>& g,
-                const std::vector<double>& h, const std::vector<std::vector<float>>& cuts, double l2) {
+// The training samples with each feature replaced by its bin: the number of the feature's cuts
+// (ascending quantiles) that the value exceeds, so that "x > cuts[k]" is "bin > k". A split's
+// gradient sums then come from one pass over the samples per node, not one per cut.
+struct BinnedSamples {
+  std::vector<std::vector<float>> cuts;  // per feature
+  std::vector<uint8_t> bins;             // sample i, feature f at i * kNumRankerFeatures + f
+};
+
+BinnedSamples Bin(const std::vector<RankerFeatures>& x, int cuts_per_feature) {
+  const size_t n = x.size();
+  BinnedSamples b;
+  b.cuts.resize(kNumRankerFeatures);
+  b.bins.resize(n * kNumRankerFeatures);
+  for (int f = 0; f < kNumRankerFeatures; ++f) {
+    std::vector<float> v(n);
+    for (size_t i = 0; i < n; ++i) v[i] = x[i][f];
+    std::sort(v.begin(), v.end());
+    for (int q = 1; q < cuts_per_feature; ++q) b.cuts[f].push_back(v[n * q / cuts_per_feature]);
+    b.cuts[f].erase(std::unique(b.cuts[f].begin(), b.cuts[f].end()), b.cuts[f].end());
+    for (size_t i = 0; i < n; ++i) {
+      const auto above = std::lower_bound(b.cuts[f].begin(), b.cuts[f].end(), x[i][f]) - b.cuts[f].begin();
+      b.bins[i * kNumRankerFeatures + f] = static_cast<uint8_t>(above);
+    }
+  }
+  return b;
+}
+
+Split BestSplit(const BinnedSamples& b, const std::vector<int>& index, const std::vector<double>& g,
+                const std::vector<double>& h, double l2) {
+  constexpr int kMaxBins = 256;
+  std::vector<double> gs(kNumRankerFeatures * kMaxBins, 0.0), hs(kNumRankerFeatures * kMaxBins, 0.0);
   double G = 0, H = 0;
   for (int i : index) {
     G += g[i];
     H += h[i];
+    const uint8_t* bin = &b.bins[static_cast<size_t>(i) * kNumRankerFeatures];
+    for (int f = 0; f < kNumRankerFeatures; ++f) {
+      gs[f * kMaxBins + bin[f]] += g[i];
+      hs[f * kMaxBins + bin[f]] += h[i];
+    }
   }
   Split best;
   for (int f = 0; f < kNumRankerFeatures; ++f) {
-    for (float t : cuts[f]) {
-      double gl = 0, hl = 0;
-      for (int i : index) {
-        if (!(x[i][f] > t)) {
-          gl += g[i];
-          hl += h[i];
-        }
-      }
+    double gl = 0, hl = 0;
+    for (size_t k = 0; k < b.cuts[f].size(); ++k) {
+      gl += gs[f * kMaxBins + k];
+      hl += hs[f * kMaxBins + k];
       const double gr = G - gl, hr = H - hl;
       const double gain = gl * gl / (hl + l2) + gr * gr / (hr + l2) - G * G / (H + l2);
-      if (gain > best.gain) best = {f, t, gain};
+      if (gain > best.gain) best = {f, b.cuts[f][k], gain};
     }
   }
   return best;
@@ -161,15 +247,8 @@ CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const
   CandidateRanker ranker;
   const size_t n = x.size();
   if (n == 0) return ranker;
-  // Per feature, its quantiles as the thresholds a split may use.
-  std::vector<std::vector<float>> cuts(kNumRankerFeatures);
-  for (int f = 0; f < kNumRankerFeatures; ++f) {
-    std::vector<float> v(n);
-    for (size_t i = 0; i < n; ++i) v[i] = x[i][f];
-    std::sort(v.begin(), v.end());
-    for (int q = 1; q < options.cuts; ++q) cuts[f].push_back(v[n * q / options.cuts]);
-    cuts[f].erase(std::unique(cuts[f].begin(), cuts[f].end()), cuts[f].end());
-  }
+  if (options.cuts < 2 || options.cuts > 256) throw Error("ranker training: cuts must be in [2, 256]");
+  const BinnedSamples binned = Bin(x, options.cuts);
   const double positives = std::accumulate(y.begin(), y.end(), 0.0);
   const double prior = std::clamp(positives / n, 1e-3, 1 - 1e-3);
   ranker.bias = static_cast<float>(std::log(prior / (1 - prior)));
@@ -183,13 +262,13 @@ CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const
       h[i] = p * (1 - p);
     }
     RankerTree t;
-    const Split root = BestSplit(x, all, g, h, cuts, options.l2);
+    const Split root = BestSplit(binned, all, g, h, options.l2);
     t.feature = root.feature;
     t.threshold = root.threshold;
     std::array<std::vector<int>, 2> side;
     for (int i : all) side[x[i][t.feature] > t.threshold ? 1 : 0].push_back(i);
     for (int s = 0; s < 2; ++s) {
-      const Split child = BestSplit(x, side[s], g, h, cuts, options.l2);
+      const Split child = BestSplit(binned, side[s], g, h, options.l2);
       t.child_feature[s] = child.feature;
       t.child_threshold[s] = child.threshold;
     }

@@ -1,22 +1,28 @@
 #pragma once
 
-// A second stage for the fingertip detector: boosted trees that re-score each HOG + SVM candidate
-// (paper Section 5.3) from its depth neighbourhood and its place relative to the palm centre.
+// A second stage for the fingertip detector: boosted trees that re-score each local maximum of
+// the HOG + SVM score maps (paper Section 5.3) from its depth neighbourhood and its place relative
+// to the palm centre, before non-maximum suppression.
 //
 // Why: the linear HOG model ranks knuckles and proximal phalanges above real tips. HOG
 // normalises each block's contrast away, so a window on the back of a finger and one on its tip
-// can look alike; what tells them apart is how much hand surrounds the point, whether the hand
-// goes on beyond it (away from the palm) and how far it lies from the palm centre. Measured on
-// 140 held-out frames each of seeds 2001, 4001 and 5001 with the shipped model (its SVM's 20 best
-// candidates above the SVM's negative margin, score > -1, re-scored by trees trained on the
-// candidates of 420 frames of seed 6001), after the palm filter: recall within 10 mm
-// 0.827/0.822/0.836 (the same SVM alone, its threshold tuned for it) -> 0.861/0.864/0.882, false
-// candidates per frame 0.83/0.98/0.95 -> 0.54/0.69/0.72. What is left is mostly in telling the
-// candidates apart: 2.7 % of the visible tips lie within the palm filter's 30 mm of the palm
-// centre, but before non-maximum suppression the SVM's local maxima above -1 lie within 10 mm of
-// 95.0 and 94.5 % of the visible tips (seeds 2001 and 4001; the 20 kept after it: 92.3 and
-// 93.5 %), and these trees trained on all of them, suppressed after ranking, found only 0.2-1.2
-// points more: the features below do not tell the remaining tips from knuckles.
+// can look alike; what tells them apart is how much hand surrounds the point, whether and how far
+// the hand goes on beyond it (away from the palm), the relief around it and how far it lies from
+// the palm centre. And suppressing by the SVM score before re-scoring hides a tip next to a
+// knuckle that outscored it, so the trees see every local maximum above the SVM's negative margin
+// (score > -1) and suppression follows their score.
+//
+// Measured on 140 held-out frames each of seeds 2001, 4001 and 5001 with the shipped model
+// (trees trained on the local maxima of 840 frames of seed 6001), after the palm filter, recall
+// within 10 mm / false candidates per frame:
+//   the same SVM alone, its threshold tuned for it          0.827/0.822/0.836, 0.83/0.98/0.95
+//   13 neighbourhood features on its 20 suppressed candidates 0.861/0.864/0.882, 0.54/0.69/0.72
+//   + rays and polar depths, on local maxima (these trees)    0.913/0.904/0.911, 0.47/0.60/0.60
+// (The SVM is the same in all three.) What is left: 5.4-6.1 % of the visible tips have no local
+// maximum above -1 within 10 mm inside the palm filter's range, 2.7 % of them lying within its
+// 30 mm of the palm centre (above -2: 3.8-5.0 %, but the extra maxima moved recall by -0.4 to
+// +0.5 points: the trees rank them low); the rest, 3.2-3.5 %, lose to a false candidate or a
+// neighbour's suppression.
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),
@@ -52,9 +58,32 @@ enum RankerFeature : int {
                           // away from the palm centre in the image: 0 at a tip, 1 on a knuckle
   kRelief,                // median hand depth in a 12-20 mm ring minus the surface depth, mm
                           // (clipped to +-60): > 0 when the candidate stands out of its ring
-  kNumRankerFeatures
+  // Rays: how far the hand goes on from the candidate, in mm up to kRayReachMm, along 16 image
+  // directions; a ray ends where the hand mask or the measured depth ends or where depth jumps
+  // by more than kRayDepthJumpMm between neighbouring pixels (a finger in front of the palm).
+  // At a tip the ray away from the palm is short and the one toward it long; on a phalanx both
+  // sideways rays are short and both along the finger long.
+  kRayOutward,            // the ray away from the palm centre
+  kRayInward,             // the ray toward it
+  kRaySideways,           // the shorter of the two rays at right angles
+  kRaySorted,             // then the 16 lengths sorted, kNumSortedRays of them: the shortest,
+                          // every second one, the longest (independent of the palm direction)
+  // Depths sampled on kNumPolarRadii circles (kPolarRadiiMm) at kNumPolarAngles angles, angle 0
+  // away from the palm centre: hand depth minus the surface depth, clipped to +-40 mm, or
+  // kPolarNotHand where the sample is off the hand. The finger's outline and relief, turned to
+  // the palm's direction, which HOG's block normalisation does not keep.
+  kPolarDepth = kRaySorted + 8,
+  kNumRankerFeatures = kPolarDepth + 5 * 8
 };
 inline constexpr double kNearSurfaceMm = 20.0;
+inline constexpr double kRayReachMm = 40.0;
+inline constexpr double kRayDepthJumpMm = 15.0;
+inline constexpr int kNumRays = 16;
+inline constexpr int kNumSortedRays = kPolarDepth - kRaySorted;
+inline constexpr int kNumPolarRadii = 5, kNumPolarAngles = 8;
+inline constexpr std::array<double, kNumPolarRadii> kPolarRadiiMm = {5.0, 10.0, 15.0, 22.0, 30.0};
+inline constexpr float kPolarNotHand = 60.0f;
+static_assert(kNumRankerFeatures == kPolarDepth + kNumPolarRadii * kNumPolarAngles);
 
 using RankerFeatures = std::array<float, kNumRankerFeatures>;
 
@@ -84,7 +113,7 @@ struct CandidateRanker {
 };
 
 struct RankerTrainingOptions {
-  int rounds = 200;          // trees
+  int rounds = 400;          // trees
   double learning_rate = 0.1;  // shrinkage, folded into the stored leaves
   double l2 = 1.0;           // Newton leaf regularisation (added to the hessian sum)
   int cuts = 24;             // candidate thresholds per feature: its quantiles

@@ -15,6 +15,10 @@ namespace {
 // rule and the shipped model assume it.
 constexpr int kWindowSize = 32;
 
+// The values of ranker_input (DetectorModel::rank_local_maxima).
+constexpr const char* kRankerInputLocalMaxima = "local_maxima";
+constexpr const char* kRankerInputSuppressed = "suppressed";
+
 std::vector<double> ReadNumbers(const cv::FileNode& map, const char* key, const std::string& where) {
   const cv::FileNode n = map[key];
   if (n.empty()) throw Error(where + ": missing field '" + key + "'");
@@ -33,8 +37,9 @@ std::vector<double> ReadNumbers(const cv::FileNode& map, const char* key, const 
 // threshold, then the four leaves (RankerTree).
 constexpr int kNumbersPerTree = 10;
 
-int FeatureIndex(double v, const std::string& where) {
-  constexpr int n = kNumRankerFeatures;
+// `features`: how many the file's format version knows (version 3: those before the rays).
+int FeatureIndex(double v, int features, const std::string& where) {
+  const int n = features;
   if (v != std::floor(v) || v < 0 || v >= static_cast<double>(n)) {
     throw Error(where + ": ranker_nodes names a feature that does not exist (features are 0 to " +
                 std::to_string(n - 1) + "); retrain with handtrack train-detector");
@@ -42,8 +47,9 @@ int FeatureIndex(double v, const std::string& where) {
   return static_cast<int>(v);
 }
 
-CandidateRanker ReadRanker(const cv::FileNode& root, const std::string& where) {
+CandidateRanker ReadRanker(const cv::FileNode& root, int version, const std::string& where) {
   CandidateRanker r;
+  const int features = version >= 4 ? kNumRankerFeatures : kRayOutward;
   const int trees = yaml::ReadInt(root, "ranker_trees", where);
   if (trees < 0) throw Error(where + ": ranker_trees must be >= 0");
   if (trees == 0) return r;
@@ -57,10 +63,10 @@ CandidateRanker ReadRanker(const cv::FileNode& root, const std::string& where) {
   for (int t = 0; t < trees; ++t) {
     const double* n = &v[static_cast<size_t>(t) * kNumbersPerTree];
     RankerTree tree;
-    tree.feature = FeatureIndex(n[0], where);
+    tree.feature = FeatureIndex(n[0], features, where);
     tree.threshold = static_cast<float>(n[1]);
     for (int s = 0; s < 2; ++s) {
-      tree.child_feature[s] = FeatureIndex(n[2 + 2 * s], where);
+      tree.child_feature[s] = FeatureIndex(n[2 + 2 * s], features, where);
       tree.child_threshold[s] = static_cast<float>(n[3 + 2 * s]);
     }
     for (int l = 0; l < 4; ++l) tree.leaf[l] = static_cast<float>(n[6 + l]);
@@ -135,8 +141,17 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
   }
   m.svm.weights.assign(weights.begin(), weights.end());
   m.svm.bias = static_cast<float>(yaml::ReadDouble(root, "svm_bias", w));
-  // Version 3 added the second stage; earlier files rank by the SVM score.
-  if (version >= 3) m.ranker = ReadRanker(root, w);
+  // Version 3 added the second stage; earlier files rank by the SVM score. Version 3's trees
+  // re-score the candidates left after non-maximum suppression, version 4's the local maxima.
+  if (version >= 3) m.ranker = ReadRanker(root, version, w);
+  if (version >= 4 && !m.ranker.empty()) {
+    const std::string input = yaml::ReadStringOr(root, "ranker_input", "", w);
+    if (input != kRankerInputLocalMaxima && input != kRankerInputSuppressed) {
+      throw Error(w + ": ranker_input must be '" + std::string(kRankerInputLocalMaxima) + "' or '" +
+                  kRankerInputSuppressed + "'");
+    }
+    m.rank_local_maxima = input == kRankerInputLocalMaxima;
+  }
   return m;
 }
 
@@ -166,6 +181,7 @@ void SaveDetectorModel(const DetectorModel& m, const std::string& path) {
   for (float v : m.svm.weights) fs << static_cast<double>(v);
   fs << "]";
   WriteRanker(m.ranker, fs);
+  if (!m.ranker.empty()) fs << "ranker_input" << (m.rank_local_maxima ? kRankerInputLocalMaxima : kRankerInputSuppressed);
   yaml::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 

@@ -294,14 +294,16 @@ std::vector<std::vector<FingertipCandidate>> DetectAll(FingertipDetector& detect
 }
 
 // The second stage (candidate_ranker.h): the SVM's threshold drops to its negative margin, the
-// trees learn from the candidates of ranker_frames fresh frames, and their threshold is the
-// highest that keeps the best recall (within 0.5 pp) on the validation frames.
+// trees learn from the local maxima of ranker_frames fresh frames, and their threshold is the one
+// with the best recall on the validation frames within ranker_max_false_per_frame.
 void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
                       const std::vector<LabelledDepthFrame>& val, DetectorModel* m, DetectorTrainingReport* r,
                       const std::function<void(const std::string&)>& log) {
   m->threshold = o.ranker_svm_threshold;
   m->ranker = CandidateRanker();
-  FingertipDetector det(*m, DetectorOptions(), Backend::kCpu, nullptr);
+  m->rank_local_maxima = true;
+  const DetectorOptions options;
+  FingertipDetector det(*m, options, Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames =
       RenderLabelledFrames(DefaultHandModel(), camera, o.seed + 6000, o.ranker_frames);
   std::vector<RankerFeatures> x;
@@ -316,18 +318,28 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
   std::vector<std::vector<FingertipCandidate>> ranked;
   std::vector<float> levels;
   for (size_t i = 0; i < val.size(); ++i) {
-    ranked.push_back(RankCandidates(m->ranker, m->tip_depth_offset_mm, detected[i], val[i].depth_mm,
-                                    val[i].hand_mask, camera, val[i].palm_centre, palm,
-                                    -std::numeric_limits<float>::infinity()));
+    // Suppression is greedy by score, so suppressing once and then dropping what is at or below
+    // a threshold is the same as Select with that threshold.
+    ranked.push_back(SuppressNonMaxima(RankCandidates(m->ranker, m->tip_depth_offset_mm, detected[i],
+                                                      val[i].depth_mm, val[i].hand_mask, camera,
+                                                      val[i].palm_centre, palm,
+                                                      -std::numeric_limits<float>::infinity()),
+                                       options.nms_radius_mm, std::numeric_limits<int>::max()));
     for (const FingertipCandidate& c : ranked.back()) levels.push_back(c.score);
   }
+  // Every candidate's score is a threshold to try (keeping it means dropping what scores at or
+  // below it); the highest of those with the best recall within the false-candidate budget wins.
   std::sort(levels.begin(), levels.end());
-  const float lowest = levels.empty() ? 0.f : levels.front() - 1.f;
-  const double recall = EvaluateCandidates(ranked, val, palm, 10.0, lowest).all.Recall();
-  float best = lowest;
-  for (float t : levels) {
-    if (EvaluateCandidates(ranked, val, palm, 10.0, t).all.Recall() < recall - 0.005) break;
-    best = t;
+  levels.erase(std::unique(levels.begin(), levels.end()), levels.end());
+  float best = levels.empty() ? 0.f : levels.back();
+  double best_recall = -1;
+  for (auto t = levels.rbegin(); t != levels.rend(); ++t) {
+    const DetectionQuality q = EvaluateCandidates(ranked, val, palm, 10.0, *t).all;
+    if (q.FalsePerFrame() > o.ranker_max_false_per_frame) break;  // lower thresholds only add candidates
+    if (q.Recall() > best_recall) {
+      best_recall = q.Recall();
+      best = *t;
+    }
   }
   m->ranker.threshold = best;
   r->validation_detection_recall = EvaluateCandidates(ranked, val, palm, 10.0, best).all.Recall();

@@ -79,14 +79,21 @@ struct DetectorTrainingOptions {
   double target_recall = 0.985;       // of jittered validation positives above the threshold
   double svm_c = 0.1;                 // SVM regularisation (per sample, class-balanced)
   int svm_epochs = 60;                // dual coordinate descent passes (at most)
-  // The second stage (candidate_ranker.h), trained on the candidates of ranker_frames rendered
+  // The second stage (candidate_ranker.h), trained on the local maxima of ranker_frames rendered
   // frames of seed + 6000; 0: none (the SVM score ranks, its threshold tuned as above). With it
   // the SVM's threshold is ranker_svm_threshold, the hinge loss's negative margin: every window
-  // the SVM does not confidently reject goes to the trees (-0.5 instead: 0.7-1.2 pp less
-  // recall on held-out frames).
-  int ranker_frames = 420;
+  // the SVM does not confidently reject goes to the trees. (-0.5 instead: 0.7-1.2 pp less recall
+  // on held-out frames with version 3's trees; -2 with these: the same recall within 0.5 pp from
+  // 2.5 times the candidates.) 420 frames and 200 trees instead of 840 and 400: 0.3-1.4 pp less
+  // recall; 1680 frames: the same within 0.2 pp.
+  int ranker_frames = 840;
   float ranker_svm_threshold = -1.0f;
   RankerTrainingOptions ranker;
+  // The trees' threshold: the one with the best recall on the validation frames among those that
+  // leave at most this many false candidates per frame (ties: the highest). The method asks for
+  // at most one; a quarter is left for frames unlike the validation ones. (0.5 instead: 0.8-1.2
+  // pp less recall on held-out frames, with 0.30-0.43 false candidates per frame, not 0.47-0.60.)
+  double ranker_max_false_per_frame = 0.75;
 };
 
 struct DetectorTrainingReport {
@@ -136,9 +143,9 @@ struct DetectionQualityBreakdown {
 };
 DetectionQuality EvaluateDetector(FingertipDetector& detector, const std::vector<LabelledDepthFrame>& frames,
                                   const Camera& camera, const PalmDistanceOptions& palm, double radius_mm);
-// The same from candidates already detected and ranked per frame (Detect, or RankCandidates for
-// the second stage's scores), keeping only those scoring above min_score, then the palm filter:
-// threshold sweeps without detecting again.
+// The same from candidates already detected, ranked and suppressed per frame (Detect's without a
+// second stage on local maxima; else SuppressNonMaxima of RankCandidates' scores), keeping only
+// those scoring above min_score, then the palm filter: threshold sweeps without detecting again.
 DetectionQualityBreakdown EvaluateCandidates(const std::vector<std::vector<FingertipCandidate>>& candidates,
                                              const std::vector<LabelledDepthFrame>& frames,
                                              const PalmDistanceOptions& palm, double radius_mm, float min_score);

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <opencv2/imgproc.hpp>
 
 #include "gpu/context.h"
@@ -203,22 +204,12 @@ std::vector<FingertipCandidate> FingertipDetector::DetectWindows(const cv::Mat& 
 
 std::vector<FingertipCandidate> FingertipDetector::Detect(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
                                                           const Camera& camera) {
-  const std::vector<FingertipCandidate> windows = DetectWindows(depth_mm, hand_mask, camera, model_.threshold);
-  // Greedy non-maximum suppression in 3D, best score first.
-  std::vector<FingertipCandidate> kept;
-  const double r2 = options_.nms_radius_mm * options_.nms_radius_mm;
-  for (const FingertipCandidate& c : windows) {
-    bool suppressed = false;
-    for (const FingertipCandidate& k : kept) {
-      if ((k.position_mm - c.position_mm).squaredNorm() < r2) {
-        suppressed = true;
-        break;
-      }
-    }
-    if (!suppressed) kept.push_back(c);
-    if (static_cast<int>(kept.size()) >= options_.max_candidates) break;
+  std::vector<FingertipCandidate> windows = DetectWindows(depth_mm, hand_mask, camera, model_.threshold);
+  if (model_.rank_local_maxima) {
+    if (static_cast<int>(windows.size()) > options_.max_local_maxima) windows.resize(options_.max_local_maxima);
+    return windows;
   }
-  return kept;
+  return SuppressNonMaxima(std::move(windows), options_.nms_radius_mm, options_.max_candidates);
 }
 
 std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipCandidate> candidates,
@@ -231,7 +222,31 @@ std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipC
     candidates = RankCandidates(model_.ranker, model_.tip_depth_offset_mm, std::move(candidates), depth_mm,
                                 hand_mask, camera, palm_centre_mm, palm, model_.ranker.threshold);
   }
+  if (model_.rank_local_maxima) {
+    candidates = SuppressNonMaxima(std::move(candidates), options_.nms_radius_mm,
+                                   std::numeric_limits<int>::max());
+  }
   return SelectFingertips(std::move(candidates), palm_centre_mm, palm);
+}
+
+std::vector<FingertipCandidate> SuppressNonMaxima(std::vector<FingertipCandidate> candidates, double radius_mm,
+                                                  int max_kept) {
+  std::stable_sort(candidates.begin(), candidates.end(),
+                   [](const FingertipCandidate& a, const FingertipCandidate& b) { return a.score > b.score; });
+  std::vector<FingertipCandidate> kept;
+  const double r2 = radius_mm * radius_mm;
+  for (const FingertipCandidate& c : candidates) {
+    if (static_cast<int>(kept.size()) >= max_kept) break;
+    bool suppressed = false;
+    for (const FingertipCandidate& k : kept) {
+      if ((k.position_mm - c.position_mm).squaredNorm() < r2) {
+        suppressed = true;
+        break;
+      }
+    }
+    if (!suppressed) kept.push_back(c);
+  }
+  return kept;
 }
 
 std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, double tip_depth_offset_mm,

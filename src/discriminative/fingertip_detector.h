@@ -3,8 +3,9 @@
 // Fingertip detection on depth (Sridhar et al., ICCV 2013, Section 5.3): HOG features of 32x32
 // windows over an image pyramid, a linear SVM tuned for recall, non-maximum suppression, 3D
 // positions, then rejection of candidates too near or too far from the palm centre, at most five.
-// Between the last two, a second stage the paper does not have (candidate_ranker.h) re-scores
-// the candidates when the model carries one, as the shipped model does.
+// A second stage the paper does not have (candidate_ranker.h) re-scores the candidates when the
+// model carries one; the shipped model's re-scores the score maps' local maxima, and suppression
+// comes after it (Detect returns the maxima, Select re-scores, suppresses and picks).
 //
 //   FingertipDetector detector(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
 //   const Camera& camera = rig.cameras[rig.DepthCameraIndex()];
@@ -66,14 +67,20 @@ struct DetectorModel {
   double tip_depth_offset_mm = 0.0;
   // The second stage (candidate_ranker.h); empty: candidates are ranked by their SVM score.
   CandidateRanker ranker;
+  // What the second stage re-scores. true: every local maximum of the SVM score maps above the
+  // threshold (at most DetectorOptions::max_local_maxima), non-maximum suppression coming after
+  // the re-scoring; false: the candidates left after suppression by SVM score (format version 3).
+  // Suppressing by the better score keeps the tip that a knuckle's higher SVM score would hide.
+  bool rank_local_maxima = false;
   std::string trained_with;                // the command line that produced the model
   std::string source;                      // file it was read from, for messages
 };
 
 // The on-disk format version SaveDetectorModel writes. LoadDetectorModel accepts it and every
 // earlier one: version 2 added signed_gradient (version 1 files are unsigned), version 3 the
-// second stage's trees (earlier files have none).
-inline constexpr int kDetectorModelFormatVersion = 3;
+// second stage's trees (earlier files have none), version 4 the rays and polar depths among the
+// trees' features and ranker_input (version 3's trees re-score suppressed candidates).
+inline constexpr int kDetectorModelFormatVersion = 4;
 
 // Reads a model file (YAML). Throws handtrack::Error naming the file: missing, not YAML or
 // truncated, an unknown format version, a window size other than 32x32 (the paper's), a wrong number
@@ -91,10 +98,15 @@ struct DetectorOptions {
   // Candidates whose 3D positions are nearer than this are one fingertip (the lower score is
   // suppressed): about a fingertip's width.
   double nms_radius_mm = 15.0;
-  // The most candidates Detect returns (highest SVM scores first); the second stage and the
-  // palm filter pick from them. With 40 or 60 the shipped model found no more held-out tips,
-  // with 10 0.3-0.6 pp fewer.
+  // The most candidates Detect returns after suppression (highest SVM scores first) for a model
+  // without a second stage on local maxima; the second stage and the palm filter pick from them.
+  // With 40 or 60 the version 3 model found no more held-out tips, with 10 0.3-0.6 pp fewer.
   int max_candidates = 20;
+  // With a model whose second stage re-scores local maxima (DetectorModel::rank_local_maxima),
+  // the most of them Detect returns (highest SVM scores first), before suppression. The shipped
+  // model finds 41 per frame on average, at most 75, on 140 held-out frames each of seeds 2001,
+  // 4001 and 5001: the cap bounds the second stage's time on unusual frames, not the recall.
+  int max_local_maxima = 80;
   // Radius around a candidate pixel whose hand depths give its surface depth (SurfaceDepth), mm.
   double depth_radius_mm = 4.0;
 };
@@ -153,7 +165,9 @@ class FingertipDetector {
   // depth_mm: CV_32FC1 millimetres (0 = no measurement); hand_mask: CV_8UC1 (non-zero = hand),
   // the same size; `camera`: the depth camera (intrinsics for the scale and unprojection).
   // Evaluates only windows over the mask's bounding box plus half a window. Returns the candidates
-  // after non-maximum suppression, best first, at most options.max_candidates; empty (no error)
+  // after non-maximum suppression, best first, at most options.max_candidates; or, for a model
+  // whose second stage re-scores local maxima, the local maxima above the threshold before
+  // suppression, at most options.max_local_maxima (Select suppresses them); empty (no error)
   // for an empty mask or a mask without measured depth. Throws handtrack::Error on wrong types
   // or sizes.
   std::vector<FingertipCandidate> Detect(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
@@ -166,7 +180,8 @@ class FingertipDetector {
 
   // The detector's choice of fingertips among `candidates` (Detect's, on the same image): the
   // palm filter's distance range, then the model's second stage when it has one (every candidate
-  // re-scored, those at or below its threshold dropped), then SelectFingertips.
+  // re-scored, those at or below its threshold dropped, then non-maximum suppression by the new
+  // score when the candidates are local maxima), then SelectFingertips.
   std::vector<FingertipCandidate> Select(std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
                                          const cv::Mat& hand_mask, const Camera& camera,
                                          const Eigen::Vector3d& palm_centre_mm,
@@ -191,6 +206,11 @@ std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, do
                                                const cv::Mat& hand_mask, const Camera& camera,
                                                const Eigen::Vector3d& palm_centre_mm,
                                                const PalmDistanceOptions& palm, float min_score);
+
+// Greedy non-maximum suppression in 3D: keeps, best score first, each candidate farther than
+// radius_mm from every one kept before it, at most max_kept of them. Returns them best first.
+std::vector<FingertipCandidate> SuppressNonMaxima(std::vector<FingertipCandidate> candidates, double radius_mm,
+                                                  int max_kept);
 
 // Keeps the candidates whose distance from the palm centre is in [min_mm, max_mm], at most
 // max_fingertips of them, by score (best first).

@@ -45,6 +45,7 @@ TEST(TrainDetectorCli, ShortRunWritesAModelThatReproducesFromItsSeed) {
   // negative margin.
   EXPECT_EQ(static_cast<int>(m.ranker.trees.size()), RankerTrainingOptions().rounds);
   EXPECT_EQ(m.threshold, -1.0f);
+  EXPECT_TRUE(m.rank_local_maxima);
 }
 
 // --ranker-frames 0 trains the SVM alone: no trees, the threshold tuned on the SVM score; the
@@ -56,6 +57,7 @@ TEST(TrainDetectorCli, RankerFramesZeroTrainsTheSvmAlone) {
   ASSERT_EQ(r.status, 0) << r.err;
   const DetectorModel m = LoadDetectorModel(a);
   EXPECT_TRUE(m.ranker.empty());
+  EXPECT_FALSE(m.rank_local_maxima);
   EXPECT_NE(m.threshold, -1.0f);
   EXPECT_EQ(m.trained_with, "handtrack train-detector --out FILE --seed 1 --frames 7 --ranker-frames 0");
 }

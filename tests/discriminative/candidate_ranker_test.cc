@@ -69,6 +69,61 @@ TEST(CandidateFeatures, TellTheFingersEndFromItsMiddle) {
   EXPECT_NEAR(CandidateFeatures(raised, hand.mask, camera, base, palm_centre, 8.0, 0)[kRelief], 30.0f, 1e-3);
 }
 
+// The rays measure how far the hand goes on, in whole pixels converted at the candidate's depth
+// (its fingertip site, 408 mm: 300 / 408 px per mm).
+TEST(CandidateFeatures, RaysEndWhereTheHandOrItsSurfaceEnds) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  const RankerFeatures t = CandidateFeatures(hand.depth, hand.mask, camera, At(camera, 159.5, 40, 408), palm_centre, 8.0, 0);
+  const RankerFeatures m = CandidateFeatures(hand.depth, hand.mask, camera, At(camera, 159.5, 80, 408), palm_centre, 8.0, 0);
+  const double px_per_mm = 300.0 / 408.0;
+  const float reach = static_cast<float>(std::floor(kRayReachMm * px_per_mm) / px_per_mm);  // 29 px
+  // At the finger's end nothing lies beyond it; toward the palm the finger and the palm go on past
+  // the rays' reach. In its middle the finger goes on both ways.
+  EXPECT_FLOAT_EQ(t[kRayOutward], 0.0f);
+  EXPECT_FLOAT_EQ(t[kRayInward], reach);
+  EXPECT_FLOAT_EQ(m[kRayOutward], reach);
+  EXPECT_FLOAT_EQ(m[kRayInward], reach);
+  // Sideways from the middle of the 16 px finger (x 152-167) it ends after 8 px either way.
+  EXPECT_NEAR(m[kRaySideways], 8 / px_per_mm, 1e-3);
+  for (int k = 1; k < kNumSortedRays; ++k) EXPECT_LE(m[kRaySorted + k - 1], m[kRaySorted + k]) << k;
+  EXPECT_FLOAT_EQ(t[kRaySorted], 0.0f);
+  EXPECT_FLOAT_EQ(m[kRaySorted + kNumSortedRays - 1], reach);
+  // A finger 30 mm in front of the palm: from its base (y = 112, site at 378 mm) the ray toward the
+  // palm stops at the depth jump at y = 120, after 7 px.
+  cv::Mat raised = hand.depth.clone();
+  raised(cv::Rect(152, 40, 16, 80)).setTo(370.0f);
+  const RankerFeatures b = CandidateFeatures(raised, hand.mask, camera, At(camera, 159.5, 112, 378), palm_centre, 8.0, 0);
+  EXPECT_NEAR(b[kRayInward], 7 / (300.0 / 378.0), 1e-3);
+}
+
+// The polar depths: the surface turned to the palm's direction (angle 0 away from it).
+TEST(CandidateFeatures, PolarDepthsAreTheReliefAroundTheCandidate) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  auto polar = [](const RankerFeatures& f, int radius, int angle) {
+    return f[kPolarDepth + radius * kNumPolarAngles + angle];
+  };
+  const RankerFeatures t = CandidateFeatures(hand.depth, hand.mask, camera, At(camera, 159.5, 40, 408), palm_centre, 8.0, 0);
+  const int toward = kNumPolarAngles / 2;
+  for (int r = 0; r < kNumPolarRadii; ++r) {
+    EXPECT_FLOAT_EQ(polar(t, r, 0), kPolarNotHand) << r;  // beyond the end: off the hand
+    EXPECT_FLOAT_EQ(polar(t, r, toward), 0.0f) << r;      // along the flat finger
+  }
+  // From the raised finger's base, 15 mm and more toward the palm lie on the palm, 30 mm behind.
+  cv::Mat raised = hand.depth.clone();
+  raised(cv::Rect(152, 40, 16, 80)).setTo(370.0f);
+  const RankerFeatures b = CandidateFeatures(raised, hand.mask, camera, At(camera, 159.5, 112, 378), palm_centre, 8.0, 0);
+  EXPECT_FLOAT_EQ(polar(b, 0, toward), 0.0f);   // 5 mm: still the finger
+  EXPECT_FLOAT_EQ(polar(b, 2, toward), 30.0f);  // 15 mm: the palm
+  // ...and depths are clipped to +-40 mm.
+  raised(cv::Rect(120, 120, 80, 80)).setTo(470.0f);
+  const RankerFeatures c = CandidateFeatures(raised, hand.mask, camera, At(camera, 159.5, 112, 378), palm_centre, 8.0, 0);
+  EXPECT_FLOAT_EQ(polar(c, 2, toward), 40.0f);
+}
+
 // A candidate given from elsewhere, behind the camera or at its centre, still gets finite features.
 TEST(CandidateFeatures, ACandidateNotInFrontOfTheCameraIsFinite) {
   const Camera camera = TestCamera();
@@ -172,6 +227,54 @@ TEST(FingertipDetectorSelect, TheTreesDecideWhatIsKept) {
   EXPECT_FLOAT_EQ(kept[0].score, 2.0f);
   EXPECT_FLOAT_EQ(kept[1].svm_score, 0.9f);
   EXPECT_FLOAT_EQ(kept[1].score, -1.0f);
+}
+
+// With a second stage on local maxima, suppression follows the trees' score: of two candidates
+// 8 mm apart the one the trees prefer stays, whatever the SVM said. A version 3 model's candidates
+// were suppressed before, so Select keeps both.
+TEST(FingertipDetectorSelect, LocalMaximaAreSuppressedByTheTreesScore) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  const std::vector<FingertipCandidate> candidates = {At(camera, 159.5, 50, 408, 0.9f),
+                                                      At(camera, 159.5, 44, 408, 0.2f)};
+  ASSERT_NEAR((candidates[0].position_mm - candidates[1].position_mm).norm(), 8.2, 0.1);
+  // One tree that prefers a low SVM score.
+  RankerTree t;
+  t.feature = kSvmScore;
+  t.threshold = 0.5f;
+  t.child_feature = {kSvmScore, kSvmScore};
+  t.child_threshold = {0.5f, 0.5f};
+  t.leaf = {2, 2, 1, 1};
+  DetectorModel model = DefaultDetectorModel();
+  model.ranker.trees = {t};
+  model.ranker.bias = 0;
+  model.ranker.threshold = 0;
+  model.rank_local_maxima = true;
+  const auto kept = FingertipDetector(model, DetectorOptions(), Backend::kCpu, nullptr)
+                        .Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_FLOAT_EQ(kept[0].svm_score, 0.2f);
+  EXPECT_FLOAT_EQ(kept[0].score, 2.0f);
+  model.rank_local_maxima = false;
+  const auto both = FingertipDetector(model, DetectorOptions(), Backend::kCpu, nullptr)
+                        .Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
+  EXPECT_EQ(both.size(), 2u);
+}
+
+// Greedy suppression: best first, each kept one hides those within the radius.
+TEST(SuppressNonMaxima, KeepsTheBestOfEachNeighbourhood) {
+  auto at = [](double x_mm, float score) {
+    FingertipCandidate c;
+    c.position_mm = Eigen::Vector3d(x_mm, 0, 400);
+    c.score = score;
+    return c;
+  };
+  const auto kept = SuppressNonMaxima({at(0, 1), at(10, 3), at(20, 2), at(40, 0.5f), at(60, 0.1f)}, 15.0, 3);
+  ASSERT_EQ(kept.size(), 3u);
+  EXPECT_EQ(kept[0].position_mm.x(), 10);  // hides 0 and 20
+  EXPECT_EQ(kept[1].position_mm.x(), 40);
+  EXPECT_EQ(kept[2].position_mm.x(), 60);
 }
 
 }  // namespace

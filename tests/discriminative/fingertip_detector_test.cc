@@ -72,6 +72,8 @@ TEST(DetectorModel, DefaultLoadsAndSaveRoundTrips) {
     EXPECT_EQ(a.child_threshold, b.child_threshold);
     EXPECT_EQ(a.leaf, b.leaf);
   }
+  EXPECT_TRUE(m.rank_local_maxima);
+  EXPECT_EQ(r.rank_local_maxima, m.rank_local_maxima);
   EXPECT_EQ(r.source, path);
 }
 
@@ -131,26 +133,61 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
     return at == std::string::npos ? t : t.substr(0, at);
   };
   ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
-  const std::string v2 = without_ranker(with(text, "format_version: 3", "format_version: 2"));
+  const std::string v2 = without_ranker(with(text, "format_version: 4", "format_version: 2"));
   const DetectorModel two = ParseDetectorModel(v2, "v2.yaml");
   EXPECT_TRUE(two.hog.signed_gradient);
   EXPECT_TRUE(two.ranker.empty());
+  EXPECT_FALSE(two.rank_local_maxima);
   EXPECT_EQ(two.svm.weights, DefaultDetectorModel().svm.weights);
   const std::string v1 = with(with(v2, "format_version: 2", "format_version: 1"), "signed_gradient: 1\n", "");
   const DetectorModel one = ParseDetectorModel(v1, "v1.yaml");
   EXPECT_FALSE(one.hog.signed_gradient);
   EXPECT_TRUE(one.ranker.empty());
   EXPECT_EQ(one.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v4 = ErrorOf([&] { ParseDetectorModel(with(text, "format_version: 3", "format_version: 4"), "v4.yaml"); });
-  EXPECT_NE(v4.find("v4.yaml: format_version 4 is not supported"), std::string::npos) << v4;
-  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1\n", ""), "v3.yaml"); });
-  EXPECT_NE(no_sign.find("v3.yaml"), std::string::npos) << no_sign;
+  const std::string v5 = ErrorOf([&] { ParseDetectorModel(with(text, "format_version: 4", "format_version: 5"), "v5.yaml"); });
+  EXPECT_NE(v5.find("v5.yaml: format_version 5 is not supported"), std::string::npos) << v5;
+  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1\n", ""), "v4.yaml"); });
+  EXPECT_NE(no_sign.find("v4.yaml"), std::string::npos) << no_sign;
   EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
   const std::string bad = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
   EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
-  // A version 3 file must say whether it has a second stage.
+  // A version 3 or 4 file must say whether it has a second stage.
   const std::string no_ranker = ErrorOf([&] { ParseDetectorModel(without_ranker(text), "r.yaml"); });
   EXPECT_NE(no_ranker.find("r.yaml: missing field 'ranker_trees'"), std::string::npos) << no_ranker;
+}
+
+// Version 3's trees knew the features before the rays and re-scored suppressed candidates;
+// version 4 says what its trees re-score.
+TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {
+  DetectorModel m = DefaultDetectorModel();
+  m.ranker.trees.resize(1);
+  m.ranker.trees[0].feature = kHand8;
+  m.ranker.trees[0].child_feature = {kBeyond12, kRelief};
+  const std::string path = TempPath("v3.yaml").string();
+  SaveDetectorModel(m, path);
+  const std::string v4 = yaml::ReadFileText(path);
+  auto with = [](std::string t, const std::string& from, const std::string& to) {
+    const size_t at = t.find(from);
+    EXPECT_NE(at, std::string::npos) << from;
+    if (at != std::string::npos) t.replace(at, from.size(), to);
+    return t;
+  };
+  const std::string v3 = with(with(v4, "format_version: 4", "format_version: 3"), "ranker_input: local_maxima\n", "");
+  const DetectorModel three = ParseDetectorModel(v3, "v3.yaml");
+  ASSERT_EQ(three.ranker.trees.size(), 1u);
+  EXPECT_EQ(three.ranker.trees[0].child_feature[1], kRelief);
+  EXPECT_FALSE(three.rank_local_maxima);
+  // A version 3 tree on a ray is not a version 3 file.
+  const std::string ray = ErrorOf([&] {
+    ParseDetectorModel(with(v3, "[ " + std::to_string(static_cast<int>(kHand8)) + ",",
+                            "[ " + std::to_string(static_cast<int>(kRayOutward)) + ","), "ray.yaml");
+  });
+  EXPECT_NE(ray.find("ray.yaml: ranker_nodes names a feature that does not exist (features are 0 to " +
+                     std::to_string(kRayOutward - 1) + ")"), std::string::npos) << ray;
+  const std::string input = ErrorOf([&] { ParseDetectorModel(with(v4, "local_maxima", "everything"), "in.yaml"); });
+  EXPECT_NE(input.find("in.yaml: ranker_input must be 'local_maxima' or 'suppressed'"), std::string::npos) << input;
+  const std::string missing = ErrorOf([&] { ParseDetectorModel(with(v4, "ranker_input: local_maxima\n", ""), "no.yaml"); });
+  EXPECT_NE(missing.find("no.yaml: ranker_input must be"), std::string::npos) << missing;
 }
 
 // The second stage's trees: a tree count that the numbers do not match, or a split on a feature
@@ -239,20 +276,24 @@ const std::vector<LabelledDepthFrame>& HeldOutFrames() {
   return frames;
 }
 
-TEST(FingertipDetector, CandidatesAreSuppressedAndOnTheHand) {
+// The shipped model's second stage re-scores local maxima: Detect returns them unsuppressed, best
+// SVM score first, each on the hand where the depth camera sees it; Select suppresses them by the
+// trees' score.
+TEST(FingertipDetector, CandidatesAreOnTheHandAndSelectSuppressesThem) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
+  ASSERT_TRUE(det.model().rank_local_maxima);
   const Camera cam = DepthCamera();
-  int total = 0;
+  int total = 0, selected = 0;
   for (const LabelledDepthFrame& f : HeldOutFrames()) {
     const auto c = det.Detect(f.depth_mm, f.hand_mask, cam);
     total += static_cast<int>(c.size());
-    EXPECT_LE(c.size(), static_cast<size_t>(DetectorOptions().max_candidates));
+    EXPECT_LE(c.size(), static_cast<size_t>(DetectorOptions().max_local_maxima));
     for (size_t i = 0; i < c.size(); ++i) {
       if (i > 0) {
         EXPECT_GE(c[i - 1].score, c[i].score);
       }
       EXPECT_GT(c[i].score, det.model().threshold);
-      for (size_t j = 0; j < i; ++j) EXPECT_GE((c[i].position_mm - c[j].position_mm).norm(), DetectorOptions().nms_radius_mm);
+      EXPECT_EQ(c[i].score, c[i].svm_score);
       const cv::Point p(cvRound(c[i].pixel.x), cvRound(c[i].pixel.y));
       ASSERT_TRUE(cv::Rect(0, 0, 320, 240).contains(p));
       // Its 3D point is where the depth camera sees it.
@@ -261,19 +302,45 @@ TEST(FingertipDetector, CandidatesAreSuppressedAndOnTheHand) {
       EXPECT_NEAR(px.x(), c[i].pixel.x, 1e-3);
       EXPECT_NEAR(px.y(), c[i].pixel.y, 1e-3);
     }
+    const auto s = det.Select(c, f.depth_mm, f.hand_mask, cam, f.palm_centre, PalmDistanceOptions());
+    selected += static_cast<int>(s.size());
+    EXPECT_LE(s.size(), 5u);
+    for (size_t i = 0; i < s.size(); ++i) {
+      if (i > 0) {
+        EXPECT_GE(s[i - 1].score, s[i].score);
+      }
+      EXPECT_GT(s[i].score, det.model().ranker.threshold);
+      for (size_t j = 0; j < i; ++j) EXPECT_GE((s[i].position_mm - s[j].position_mm).norm(), DetectorOptions().nms_radius_mm);
+    }
   }
-  EXPECT_GT(total, 5 * 14 / 2);
+  EXPECT_GT(total, 5 * 14);
+  EXPECT_GT(selected, 3 * 14);
+}
+
+// A model without a second stage on local maxima: Detect suppresses by the SVM score.
+TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
+  DetectorModel model = DefaultDetectorModel();
+  model.rank_local_maxima = false;
+  FingertipDetector det(model, DetectorOptions(), Backend::kCpu, nullptr);
+  const Camera cam = DepthCamera();
+  for (const LabelledDepthFrame& f : HeldOutFrames()) {
+    const auto c = det.Detect(f.depth_mm, f.hand_mask, cam);
+    EXPECT_LE(c.size(), static_cast<size_t>(DetectorOptions().max_candidates));
+    for (size_t i = 0; i < c.size(); ++i) {
+      for (size_t j = 0; j < i; ++j) EXPECT_GE((c[i].position_mm - c[j].position_mm).norm(), DetectorOptions().nms_radius_mm);
+    }
+  }
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.864 of 676 visible fingertips within 10 mm, mean error 2.32 mm, 0.69 false candidates per
-// frame after the palm filter (ground-truth palm centre). The same model's SVM alone, without the
-// second stage: 0.822, 2.28 mm and 0.98 (the model before, 8x8 cells and 9 unsigned bins: 0.726,
-// 2.92 mm and 1.44). The second stage moves no candidate: the 551 tips both find keep their
-// 2.28 mm, and the mean rises only by the 33 tips it adds (3.1 mm). The bounds are the
-// measurements rounded against us; the method's recall target (>= 95 %) is not reached: curled
-// fingers' tips, visible on the palm, have no fingertip silhouette (2.7 % of the visible tips lie
-// within the palm filter's 30 mm), and fingers pointing at the camera show none either.
+// 0.904 of 676 visible fingertips within 10 mm, mean error 2.22 mm, 0.60 false candidates per
+// frame after the palm filter (ground-truth palm centre). The same SVM with version 3's second
+// stage (13 features, on its 20 suppressed candidates): 0.864, 2.32 mm and 0.69; the SVM alone:
+// 0.822, 2.28 mm and 0.98 (the model before, 8x8 cells and 9 unsigned bins: 0.726, 2.92 mm and
+// 1.44). The bounds are the measurements rounded against us; the method's recall target (>= 95 %)
+// is not reached: 6.1 % of the visible tips have no SVM local maximum within 10 mm in the palm
+// filter's range (curled fingers' tips lie on the palm, 2.7 % within the filter's 30 mm, and
+// fingers pointing at the camera show no tip outline).
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -281,9 +348,9 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.86);
-  EXPECT_LE(q.FalsePerFrame(), 0.7);
-  EXPECT_LE(q.mean_error_mm, 2.35);
+  EXPECT_GE(q.Recall(), 0.90);
+  EXPECT_LE(q.FalsePerFrame(), 0.65);
+  EXPECT_LE(q.mean_error_mm, 2.25);
 }
 
 class VulkanFingertipTest : public testing::VulkanTest {};
@@ -347,8 +414,9 @@ TEST(FingertipDetector, RealKinectFrame) {
     found += best <= 15.0 ? 1 : 0;
   }
   std::printf("NYU: %d of 5 fingertips within 15 mm (%zu candidates after the palm filter)\n", found, tips.size());
-  // Measured: all five within 3.6-9.0 mm. With the SVM score alone (no second stage) the ring
-  // tip's window ranked sixth, below a false candidate on the palm, and 4 of 5 were found.
+  // Measured: all five within 5.0-8.9 mm (version 3's second stage: 3.6-9.0 mm). With the SVM
+  // score alone the ring tip's window ranked sixth, below a false candidate on the palm, and 4 of
+  // 5 were found.
   EXPECT_EQ(found, 5);
 }
 
