@@ -114,15 +114,16 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
 // rendered hand's, on all seven hands, the palm's own length within 5 % too; a mismatched size
 // must also at least halve the default model's length error.
 // Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
-// the palm bone's error): scale 0.85 0.10 / 0.28 (4.42; -0.2 %), 0.92 0.24 / 0.75 (2.36; +1.2 %),
-// 1.08 0.40 / 1.13 (2.36; -1.2 %), 1.15 0.45 / 1.66 (4.42; -1.6 %); shape 1 0.70 / 1.72 (1.35;
-// -1.2 %), 2 0.96 / 2.14 (1.64; +1.5 %), 3 0.64 / 1.41 (0.62: that hand is close to the default
-// already, and the fit's scatter is as large as its difference; -1.0 %). With the detector's SVM
-// alone (no second stage) the starts gave 0.40 / 0.93, 0.67 / 1.16, 0.40 / 1.13, 0.24 / 0.80,
-// 0.71 / 1.57, 1.13 / 2.63 and 0.81 / 2.06 (palm bone -2.7 to +0.9 %): which basin a fit ends in
-// depends on its starts. Before the free-space term was limited to the hand's outline (and the
-// fingers re-seeded, the palm length swept, the proportions held firmer): the palm bone -5.9 %
-// on the 0.85 hand and -9.4 % on shape 1.
+// the palm bone's error): scale 0.85 0.33 / 0.87 (4.42; -1.3 %), 0.92 0.60 / 1.23 (2.36; -2.1 %),
+// 1.08 0.18 / 0.36 (2.36; -0.6 %), 1.15 0.85 / 2.40 (4.42; -1.5 %); shape 1 0.47 / 1.55 (1.35;
+// -2.1 %), 2 1.18 / 2.32 (1.64; +0.2 %), 3 0.80 / 1.72 (0.62: that hand is close to the default
+// already, and the fit's scatter is as large as its difference; -2.2 %). With version 3's second
+// stage in the detector the starts gave 0.10 / 0.28, 0.24 / 0.75, 0.40 / 1.13, 0.45 / 1.66,
+// 0.70 / 1.72, 0.96 / 2.14 and 0.64 / 1.41 (palm bone -1.6 to +1.5 %), with the SVM alone 0.40 /
+// 0.93, 0.67 / 1.16, 0.40 / 1.13, 0.24 / 0.80, 0.71 / 1.57, 1.13 / 2.63 and 0.81 / 2.06 (palm
+// bone -2.7 to +0.9 %): which basin a fit ends in depends on its starts. Before the free-space
+// term was limited to the hand's outline (and the fingers re-seeded, the palm length swept, the
+// proportions held firmer): the palm bone -5.9 % on the 0.85 hand and -9.4 % on shape 1.
 TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
   const fs::path dir = Calibration(GetParam().name, GetParam().flags);
   DatasetReader reader;
