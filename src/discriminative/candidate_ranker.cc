@@ -77,9 +77,9 @@ float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, double x, d
   return z > 0.f ? z : 0.f;
 }
 
-// How far the hand goes on from `start` along the unit image direction `dir`, mm (see kRayOutward):
-// one-pixel steps up to kRayReachMm, ending before the first step off the hand or across a depth
-// jump.
+// How far the hand goes on from `start` in the image direction `angle` (radians), mm (see
+// kRayOutward): one-pixel steps up to kRayReachMm, ending before the first step off the hand or
+// across a depth jump.
 float RayLength(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& start, double angle,
                 double px_per_mm) {
   const double dx = std::cos(angle), dy = std::sin(angle);

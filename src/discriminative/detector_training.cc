@@ -310,6 +310,7 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
   std::vector<uint8_t> y;
   CollectRankerSamples(DetectAll(det, frames, camera), frames, camera, m->tip_depth_offset_mm, &x, &y);
   m->ranker = TrainCandidateRanker(x, y, o.ranker);
+  m->rank_local_maxima = !m->ranker.empty();  // as a saved model without trees reads back
   log("ranker: " + std::to_string(m->ranker.trees.size()) + " trees on " + std::to_string(x.size()) +
       " candidates of " + std::to_string(frames.size()) + " frames");
 
