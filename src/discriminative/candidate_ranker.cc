@@ -25,6 +25,17 @@ struct Neighbourhood {
   std::vector<float> ring;
 };
 
+// Hand depth at pixel (u, v), 0 where it is off the image, off the mask or unmeasured.
+float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, int u, int v) {
+  if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows || hand_mask.at<uint8_t>(v, u) == 0) return 0.f;
+  const float z = depth_mm.at<float>(v, u);
+  return z > 0.f ? z : 0.f;
+}
+// ...at the pixel nearest to (x, y).
+float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, double x, double y) {
+  return HandDepthAt(depth_mm, hand_mask, static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
+}
+
 Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& centre,
                      const std::vector<double>& radii_px, double surface_mm,
                      std::pair<double, double> ring_px = {1.0, 0.0}) {
@@ -42,10 +53,8 @@ Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv
   for (int dy = -reach; dy <= reach; ++dy) {
     for (int dx = -reach; dx <= reach; ++dx) {
       const double d2 = dx * dx + dy * dy;
-      const int x = cx + dx, y = cy + dy;
-      const bool inside = x >= 0 && y >= 0 && x < depth_mm.cols && y < depth_mm.rows;
-      const float z = inside ? depth_mm.at<float>(y, x) : 0.f;
-      const bool is_hand = inside && hand_mask.at<uint8_t>(y, x) != 0 && z > 0.f;
+      const float z = HandDepthAt(depth_mm, hand_mask, cx + dx, cy + dy);
+      const bool is_hand = z > 0.f;
       const bool is_near = is_hand && std::abs(z - surface_mm) < kNearSurfaceMm;
       for (size_t k = 0; k < radii_px.size(); ++k) {
         if (d2 > r2[k]) continue;
@@ -67,14 +76,6 @@ float Relief(std::vector<float> ring, double surface_mm) {
   if (ring.empty()) return 0.f;
   std::nth_element(ring.begin(), ring.begin() + ring.size() / 2, ring.end());
   return std::clamp(static_cast<float>(ring[ring.size() / 2] - surface_mm), -60.f, 60.f);
-}
-
-// Hand depth at `pixel` (rounded), 0 where it is off the image, off the mask or unmeasured.
-float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, double x, double y) {
-  const int u = static_cast<int>(std::lround(x)), v = static_cast<int>(std::lround(y));
-  if (u < 0 || v < 0 || u >= depth_mm.cols || v >= depth_mm.rows || hand_mask.at<uint8_t>(v, u) == 0) return 0.f;
-  const float z = depth_mm.at<float>(v, u);
-  return z > 0.f ? z : 0.f;
 }
 
 // How far the hand goes on from `start` in the image direction `angle` (radians), mm (see

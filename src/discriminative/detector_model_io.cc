@@ -37,9 +37,8 @@ std::vector<double> ReadNumbers(const cv::FileNode& map, const char* key, const 
 // threshold, then the four leaves (RankerTree).
 constexpr int kNumbersPerTree = 10;
 
-// `features`: how many the file's format version knows (version 3: those before the rays).
-int FeatureIndex(double v, int features, const std::string& where) {
-  const int n = features;
+// `n`: how many features the file's format version knows (version 3: those before the rays).
+int FeatureIndex(double v, int n, const std::string& where) {
   if (v != std::floor(v) || v < 0 || v >= static_cast<double>(n)) {
     throw Error(where + ": ranker_nodes names a feature that does not exist (features are 0 to " +
                 std::to_string(n - 1) + "); retrain with handtrack train-detector");

@@ -173,12 +173,8 @@ TEST(CandidateRanker, LearnsATwoFeatureRuleDeterministically) {
 
 // A score is the bias plus one leaf per tree, chosen by the tree's two splits.
 TEST(CandidateRanker, ScoreIsTheBiasPlusTheLeaves) {
-  RankerTree t;
-  t.feature = kPalmDistance;
-  t.threshold = 60;
-  t.child_feature = {kHand8, kBeyond12};
-  t.child_threshold = {0.5f, 0.5f};
-  t.leaf = {1, 2, 3, 4};
+  const RankerTree t{.feature = kPalmDistance, .threshold = 60, .child_feature = {kHand8, kBeyond12},
+                     .child_threshold = {0.5f, 0.5f}, .leaf = {1, 2, 3, 4}};
   CandidateRanker r;
   r.bias = 0.25f;
   r.trees = {t, t};
@@ -212,12 +208,8 @@ TEST(FingertipDetectorSelect, TheTreesDecideWhatIsKept) {
   EXPECT_FLOAT_EQ(by_svm[2].score, 0.2f);
 
   // One tree: nothing beyond (a tip) scores +2, hand beyond -1 far out and -2 near the palm.
-  RankerTree t;
-  t.feature = kBeyond12;
-  t.threshold = 0.5f;
-  t.child_feature = {kPalmDistance, kPalmDistance};
-  t.child_threshold = {70, 70};
-  t.leaf = {2, 2, -2, -1};
+  const RankerTree t{.feature = kBeyond12, .threshold = 0.5f, .child_feature = {kPalmDistance, kPalmDistance},
+                     .child_threshold = {70, 70}, .leaf = {2, 2, -2, -1}};
   model.ranker.trees = {t};
   model.ranker.threshold = -1.5f;
   FingertipDetector ranked(model, DetectorOptions(), Backend::kCpu, nullptr);
@@ -240,12 +232,8 @@ TEST(FingertipDetectorSelect, LocalMaximaAreSuppressedByTheTreesScore) {
                                                       At(camera, 159.5, 44, 408, 0.2f)};
   ASSERT_NEAR((candidates[0].position_mm - candidates[1].position_mm).norm(), 8.2, 0.1);
   // One tree that prefers a low SVM score.
-  RankerTree t;
-  t.feature = kSvmScore;
-  t.threshold = 0.5f;
-  t.child_feature = {kSvmScore, kSvmScore};
-  t.child_threshold = {0.5f, 0.5f};
-  t.leaf = {2, 2, 1, 1};
+  const RankerTree t{.feature = kSvmScore, .threshold = 0.5f, .child_feature = {kSvmScore, kSvmScore},
+                     .child_threshold = {0.5f, 0.5f}, .leaf = {2, 2, 1, 1}};
   DetectorModel model = DefaultDetectorModel();
   model.ranker.trees = {t};
   model.ranker.bias = 0;

@@ -113,19 +113,20 @@ TEST(DetectorModel, OtherWindowSizeIsOneClearError) {
   EXPECT_NE(e.find("32x32"), std::string::npos) << e;
 }
 
+// `t` with its first `from` replaced by `to` (a failure when `from` is not in it).
+std::string Replaced(std::string t, const std::string& from, const std::string& to) {
+  const size_t at = t.find(from);
+  EXPECT_NE(at, std::string::npos) << from;
+  if (at != std::string::npos) t.replace(at, from.size(), to);
+  return t;
+}
+
 // Format version 1 came before signed gradients: such a file is an unsigned-gradient model.
 // Versions 1 and 2 came before the second stage: their candidates are ranked by the SVM score.
 TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
   const std::string good = TempPath("good.yaml").string();
   SaveDetectorModel(DefaultDetectorModel(), good);
   const std::string text = yaml::ReadFileText(good);
-  // `t` with its first `from` replaced by `to`.
-  auto with = [](std::string t, const std::string& from, const std::string& to) {
-    const size_t at = t.find(from);
-    EXPECT_NE(at, std::string::npos) << from;
-    if (at != std::string::npos) t.replace(at, from.size(), to);
-    return t;
-  };
   // `t` without its ranker (the fields from ranker_trees to the end).
   auto without_ranker = [](std::string t) {
     const size_t at = t.find("ranker_trees:");
@@ -133,23 +134,23 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
     return at == std::string::npos ? t : t.substr(0, at);
   };
   ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
-  const std::string v2 = without_ranker(with(text, "format_version: 4", "format_version: 2"));
+  const std::string v2 = without_ranker(Replaced(text, "format_version: 4", "format_version: 2"));
   const DetectorModel two = ParseDetectorModel(v2, "v2.yaml");
   EXPECT_TRUE(two.hog.signed_gradient);
   EXPECT_TRUE(two.ranker.empty());
   EXPECT_FALSE(two.rank_local_maxima);
   EXPECT_EQ(two.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v1 = with(with(v2, "format_version: 2", "format_version: 1"), "signed_gradient: 1\n", "");
+  const std::string v1 = Replaced(Replaced(v2, "format_version: 2", "format_version: 1"), "signed_gradient: 1\n", "");
   const DetectorModel one = ParseDetectorModel(v1, "v1.yaml");
   EXPECT_FALSE(one.hog.signed_gradient);
   EXPECT_TRUE(one.ranker.empty());
   EXPECT_EQ(one.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v5 = ErrorOf([&] { ParseDetectorModel(with(text, "format_version: 4", "format_version: 5"), "v5.yaml"); });
+  const std::string v5 = ErrorOf([&] { ParseDetectorModel(Replaced(text, "format_version: 4", "format_version: 5"), "v5.yaml"); });
   EXPECT_NE(v5.find("v5.yaml: format_version 5 is not supported"), std::string::npos) << v5;
-  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1\n", ""), "v4.yaml"); });
+  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1\n", ""), "v4.yaml"); });
   EXPECT_NE(no_sign.find("v4.yaml"), std::string::npos) << no_sign;
   EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
-  const std::string bad = ErrorOf([&] { ParseDetectorModel(with(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
+  const std::string bad = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
   EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
   // A version 3 or 4 file must say whether it has a second stage.
   const std::string no_ranker = ErrorOf([&] { ParseDetectorModel(without_ranker(text), "r.yaml"); });
@@ -166,27 +167,21 @@ TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {
   const std::string path = TempPath("v3.yaml").string();
   SaveDetectorModel(m, path);
   const std::string v4 = yaml::ReadFileText(path);
-  auto with = [](std::string t, const std::string& from, const std::string& to) {
-    const size_t at = t.find(from);
-    EXPECT_NE(at, std::string::npos) << from;
-    if (at != std::string::npos) t.replace(at, from.size(), to);
-    return t;
-  };
-  const std::string v3 = with(with(v4, "format_version: 4", "format_version: 3"), "ranker_input: local_maxima\n", "");
+  const std::string v3 = Replaced(Replaced(v4, "format_version: 4", "format_version: 3"), "ranker_input: local_maxima\n", "");
   const DetectorModel three = ParseDetectorModel(v3, "v3.yaml");
   ASSERT_EQ(three.ranker.trees.size(), 1u);
   EXPECT_EQ(three.ranker.trees[0].child_feature[1], kRelief);
   EXPECT_FALSE(three.rank_local_maxima);
   // A version 3 tree on a ray is not a version 3 file.
   const std::string ray = ErrorOf([&] {
-    ParseDetectorModel(with(v3, "[ " + std::to_string(static_cast<int>(kHand8)) + ",",
+    ParseDetectorModel(Replaced(v3, "[ " + std::to_string(static_cast<int>(kHand8)) + ",",
                             "[ " + std::to_string(static_cast<int>(kRayOutward)) + ","), "ray.yaml");
   });
   EXPECT_NE(ray.find("ray.yaml: ranker_nodes names a feature that does not exist (features are 0 to " +
                      std::to_string(kRayOutward - 1) + ")"), std::string::npos) << ray;
-  const std::string input = ErrorOf([&] { ParseDetectorModel(with(v4, "local_maxima", "everything"), "in.yaml"); });
+  const std::string input = ErrorOf([&] { ParseDetectorModel(Replaced(v4, "local_maxima", "everything"), "in.yaml"); });
   EXPECT_NE(input.find("in.yaml: ranker_input must be 'local_maxima' or 'suppressed'"), std::string::npos) << input;
-  const std::string missing = ErrorOf([&] { ParseDetectorModel(with(v4, "ranker_input: local_maxima\n", ""), "no.yaml"); });
+  const std::string missing = ErrorOf([&] { ParseDetectorModel(Replaced(v4, "ranker_input: local_maxima\n", ""), "no.yaml"); });
   EXPECT_NE(missing.find("no.yaml: ranker_input must be"), std::string::npos) << missing;
 }
 
