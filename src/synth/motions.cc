@@ -213,10 +213,14 @@ class RandomArticulation {
 };
 
 // Pinch key poses: for each long finger, the thumb and that finger posed so that their tips
-// meet, solved by damped Gauss-Newton on the 8 joint angles involved:
-//   min |tip_thumb(Θ) - tip_f(Θ)|² + λ |Θ - Θ_nominal|²,  Θ clamped into the limits each step,
-// with the site Jacobians of HandKinematics. The small λ only picks, among the many ways to meet,
-// one near a natural pinch.
+// touch, solved by damped Gauss-Newton on the 8 joint angles involved:
+//   min (|tip_thumb(Θ) - tip_f(Θ)| - d)² + λ |Θ - Θ_nominal|²,  Θ clamped into the limits each step,
+// with the site Jacobians of HandKinematics. The tip sites are the centres of the fingertips'
+// ends, so touching skins put them d = the sum of the two tip bones' distal skin radii apart
+// (about 16 mm; Dexter 1's annotated real pinch never brings the thumb and index tips closer
+// than 10 mm, 5 % of its frames closer than 15 mm). Sites at one point would be two fingertips
+// inside each other, and which of two coincident tips is the thumb could not be told. The small
+// λ only picks, among the many ways to touch, one near a natural pinch.
 class PinchPoses {
  public:
   explicit PinchPoses(const HandModel& model) {
@@ -230,6 +234,17 @@ class PinchPoses {
   const Pose& pinch(int long_finger) const { return pinch_[long_finger]; }
 
  private:
+  // (|tip_thumb - tip_f| - d)² + λ |Θ - Θ_nominal|² over the solved angles; updates `kin`.
+  static double Cost(HandKinematics& kin, const HandModel& model, const std::vector<int>& params,
+                     const Pose& nominal, const Pose& pose, int tip, double contact, double lambda) {
+    kin.Update(pose);
+    const auto sites = kin.Sites();
+    const double gap = (sites[kThumbTip] - sites[tip]).norm() - contact;
+    double prior = 0;
+    for (int p : params) prior += (pose[p] - nominal[p]) * (pose[p] - nominal[p]);
+    return gap * gap + lambda * prior;
+  }
+
   static Pose Solve(const HandModel& model, Finger finger) {
     Pose nominal = Pose::Zero();
     // The farther from the thumb, the more the finger curls to meet it.
@@ -243,7 +258,9 @@ class PinchPoses {
     for (int k = 0; k < kParamsPerFinger; ++k) params.push_back(FingerParam(finger) + k);
     const int n = static_cast<int>(params.size());
     const int tip = static_cast<int>(finger);
-    constexpr double kLambda = 1.0;   // mm² per rad²: weak, the meeting dominates
+    const double contact = model.bones[model.tip_bone[0]].radius_distal +
+                           model.bones[model.tip_bone[tip]].radius_distal;
+    constexpr double kLambda = 1.0;   // mm² per rad²: weak, the touching dominates
 
     HandKinematics kin(model);
     Pose pose = nominal;
@@ -252,16 +269,29 @@ class PinchPoses {
       const auto sites = kin.Sites();
       const auto jac = kin.SiteJacobians();
       const Eigen::Vector3d r = sites[kThumbTip] - sites[tip];
+      const double gap = r.norm() - contact;                       // the residual, mm
+      const Eigen::Vector3d along = r / std::max(r.norm(), 1e-9);  // d|r| / dr
       const PointJacobian dr = jac[kThumbTip] - jac[tip];
-      Eigen::MatrixXd A = kLambda * Eigen::MatrixXd::Identity(n, n);
+      Eigen::VectorXd j(n);
+      for (int a = 0; a < n; ++a) j[a] = along.dot(dr.col(params[a]));
+      Eigen::MatrixXd A = kLambda * Eigen::MatrixXd::Identity(n, n) + j * j.transpose();
       Eigen::VectorXd b(n);
-      for (int a = 0; a < n; ++a) {
-        b[a] = dr.col(params[a]).dot(r) + kLambda * (pose[params[a]] - nominal[params[a]]);
-        for (int c = 0; c < n; ++c) A(a, c) += dr.col(params[a]).dot(dr.col(params[c]));
-      }
+      for (int a = 0; a < n; ++a) b[a] = j[a] * gap + kLambda * (pose[params[a]] - nominal[params[a]]);
       const Eigen::VectorXd step = A.ldlt().solve(-b);
-      for (int a = 0; a < n; ++a) pose[params[a]] += step[a];
-      pose = ClampToLimits(model, pose);
+      // The residual is not linear in Θ (the tips swing past each other): halve the step until
+      // the cost goes down.
+      const double cost_now = Cost(kin, model, params, nominal, pose, tip, contact, kLambda);
+      bool moved = false;
+      for (double scale = 1.0; scale > 1e-3 && !moved; scale *= 0.5) {
+        Pose trial = pose;
+        for (int a = 0; a < n; ++a) trial[params[a]] += scale * step[a];
+        trial = ClampToLimits(model, trial);
+        if (Cost(kin, model, params, nominal, trial, tip, contact, kLambda) < cost_now) {
+          pose = trial;
+          moved = true;
+        }
+      }
+      if (!moved) break;
     }
     return pose;
   }

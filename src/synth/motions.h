@@ -15,7 +15,7 @@ namespace handtrack {
 //   kFingerCount  counting 1..5 by extending the fingers one by one from a fist, and back
 //   kFingerWave   waves of flexion travelling across the fingers
 //   kFlexEx1      flexion-extension of all fingers together
-//   kPinch        the thumb tip meeting each fingertip in turn
+//   kPinch        the thumb tip touching each fingertip in turn
 //   kRandom       smooth random motion over the joint ranges
 //   kTigerGrasp   the "tiger claw": MCP joints extended, PIP/DIP flexing, opening and closing
 // and one more for fitting a person's hand model (`handtrack fit-model`, the paper's Section 4.1

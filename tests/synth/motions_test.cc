@@ -144,7 +144,14 @@ TEST(Motions, PalmInWorkspaceAndFingertipsInTheDepthImage) {
   }
 }
 
-TEST(Motions, PinchTipsMeetEveryFinger) {
+// The sum of the thumb's and finger f's tip skin radii: how far apart touching tips' sites are.
+double TipContact(const HandModel& model, int f) {
+  return model.bones[model.tip_bone[0]].radius_distal + model.bones[model.tip_bone[f]].radius_distal;
+}
+
+// The thumb's tip touches every other fingertip in turn, skin on skin: the sites come to the sum
+// of the two tips' radii apart (about 16 mm), and never closer (tips inside each other).
+TEST(Motions, PinchTipsTouchEveryFinger) {
   const HandModel model = DefaultHandModel();
   HandKinematics kin(model);
   const std::vector<Pose> poses = GenerateMotion(MotionKind::kPinch, model, Options(300));
@@ -158,9 +165,9 @@ TEST(Motions, PinchTipsMeetEveryFinger) {
     }
   }
   for (int f = 1; f < kNumFingers; ++f) {
-    std::printf("pinch: closest thumb-%s distance %.2f mm\n", std::string(kFingerNames[f]).c_str(),
-                closest[f]);
-    EXPECT_LT(closest[f], 10.0) << kFingerNames[f];
+    std::printf("pinch: closest thumb-%s distance %.2f mm (touching: %.1f mm)\n",
+                std::string(kFingerNames[f]).c_str(), closest[f], TipContact(model, f));
+    EXPECT_NEAR(closest[f], TipContact(model, f), 0.5) << kFingerNames[f];
   }
 }
 
@@ -241,9 +248,9 @@ TEST(Motions, CalibrationHoldsFourDistinctStillPosesInView) {
       EXPECT_GT((held[a] - held[b]).tail<kNumParams - kNumGlobalParams>().cwiseAbs().maxCoeff(), 10 * M_PI / 180) << a << " vs " << b;
     }
   }
-  // The pinch brings the thumb tip to the index tip.
+  // The pinch brings the thumb tip to touch the index tip.
   hand.Update(held[3]);
-  EXPECT_LT((hand.Sites()[kThumbTip] - hand.Sites()[kIndexTip]).norm(), 10.0);
+  EXPECT_NEAR((hand.Sites()[kThumbTip] - hand.Sites()[kIndexTip]).norm(), TipContact(model, 1), 0.5);
 }
 
 }  // namespace
