@@ -83,11 +83,11 @@ void Accumulate(const DiscriminativeTimes& t, DiscriminativeTimes* sum) {
 }
 
 // The whole stage, CPU path, with the trained detector.
-void BM_DiscriminativeStage(benchmark::State& state) {
+void RunStage(benchmark::State& state, const DiscriminativeOptions& options) {
   const char* path = std::getenv("HANDTRACK_DETECTOR_MODEL");
   const BenchScene& s = Scene();
   DiscriminativeEstimator estimator(s.model, path ? LoadDetectorModel(path) : DefaultDetectorModel(),
-                                    DiscriminativeOptions(), Backend::kCpu, nullptr);
+                                    options, Backend::kCpu, nullptr);
   DiscriminativeTimes sum;
   int n = 0, candidates = 0, labelled = 0;
   for (auto _ : state) {
@@ -102,7 +102,17 @@ void BM_DiscriminativeStage(benchmark::State& state) {
   state.counters["candidates"] = candidates;
   state.counters["labelled"] = labelled;
 }
+
+void BM_DiscriminativeStage(benchmark::State& state) { RunStage(state, DiscriminativeOptions()); }
 BENCHMARK(BM_DiscriminativeStage)->Unit(benchmark::kMillisecond);
+
+// The same without the retrieval's coverage test: what the test costs.
+void BM_StageWithoutCoverageTest(benchmark::State& state) {
+  DiscriminativeOptions options;
+  options.retrieval.coverage_weight = 0;
+  RunStage(state, options);
+}
+BENCHMARK(BM_StageWithoutCoverageTest)->Unit(benchmark::kMillisecond);
 
 // Segmentation + palm frame + retrieval, with the five true fingertips (3 mm noise) as candidates.
 void BM_StageWithoutDetector(benchmark::State& state) {

@@ -72,7 +72,7 @@ DiscriminativeResult DiscriminativeEstimator::Run(const cv::Mat& depth, const Ca
 
   std::vector<Eigen::Vector3d> points;
   for (const FingertipCandidate& c : result.candidates) points.push_back(c.position_mm);
-  result.retrieval = retrieval_.Retrieve(points, *result.palm, DepthEvidence{&depth_mm, &camera});
+  result.retrieval = retrieval_.Retrieve(points, *result.palm, DepthEvidence{&depth_mm, &camera, &segment->points});
   result.labels = result.retrieval.labels;
   const Clock::time_point t4 = Clock::now();
   result.times.retrieval_ms = Ms(t3, t4);

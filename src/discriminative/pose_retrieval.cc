@@ -1,6 +1,7 @@
 #include "discriminative/pose_retrieval.h"
 
 #include <algorithm>
+#include <bitset>
 #include <cmath>
 #include <limits>
 
@@ -31,9 +32,52 @@ PoseRetrieval::PoseRetrieval(const HandModel& model, const FingerDatabases& data
       }
     }
   }
+  HandKinematics rest(model);
+  rest.Update(Pose::Zero());
+  knuckle_y_ = std::numeric_limits<double>::infinity();
+  knuckle_x_min_ = std::numeric_limits<double>::infinity();
+  knuckle_x_max_ = -std::numeric_limits<double>::infinity();
+  for (int f = 1; f < kNumFingers; ++f) {
+    const Eigen::Vector3d base = mirror * rest.JointPosition(model.FingerChain(f).front());
+    knuckle_y_ = std::min(knuckle_y_, base.y());
+    knuckle_x_min_ = std::min(knuckle_x_min_, base.x());
+    knuckle_x_max_ = std::max(knuckle_x_max_, base.x());
+  }
 }
 
 namespace {
+
+using CoverageBits = std::bitset<kCoverageSamples>;
+
+double SquaredSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a, const Eigen::Vector3d& b) {
+  const Eigen::Vector3d ab = b - a;
+  const double t = std::clamp((p - a).dot(ab) / std::max(ab.squaredNorm(), 1e-12), 0.0, 1.0);
+  return (a + t * ab - p).squaredNorm();
+}
+
+// The samples (palm frame) within `radius` of the polyline `bones` (palm frame).
+CoverageBits Covered(const std::vector<Eigen::Vector3d>& samples, const std::vector<Eigen::Vector3d>& bones,
+                     double radius) {
+  Eigen::Vector3d lo = bones.front(), hi = bones.front();
+  for (const Eigen::Vector3d& p : bones) {
+    lo = lo.cwiseMin(p);
+    hi = hi.cwiseMax(p);
+  }
+  lo.array() -= radius;
+  hi.array() += radius;
+  CoverageBits covered;
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const Eigen::Vector3d& q = samples[k];
+    if ((q.array() < lo.array()).any() || (q.array() > hi.array()).any()) continue;
+    for (size_t i = 0; i + 1 < bones.size(); ++i) {
+      if (SquaredSegmentDistance(q, bones[i], bones[i + 1]) < radius * radius) {
+        covered.set(k);
+        break;
+      }
+    }
+  }
+  return covered;
+}
 
 // Whether `depth` is given (an image and its camera); an image that is not CV_32FC1 millimetres
 // is an error, not a silently skipped test.
@@ -85,25 +129,33 @@ struct Search {
   // nn[c][f]: nearest-neighbour distance of candidate c in finger f's database, or +inf when
   // beyond μ (early rejection).
   std::vector<std::array<double, kNumFingers>> nn;
+  // The coverage test: covered[c][f], the finger samples candidate c's entry in finger f's
+  // database covers; none when samples == 0.
+  std::vector<std::array<CoverageBits, kNumFingers>> covered;
+  int samples = 0;
+  double coverage_cost = 0;  // coverage_weight · μ
   std::vector<int> label, best_label;
   double best_cost = std::numeric_limits<double>::infinity();
+  double best_uncovered = -1;
   int best_labelled = 0;
   long hypotheses = 0, rejected = 0;
 
   // Depth-first over the candidates: candidate c gets each free finger or no label.
-  void Visit(int c, unsigned used, double cost, int labelled) {
+  void Visit(int c, unsigned used, double cost, int labelled, const CoverageBits& union_covered) {
     if (c == r) {
       ++hypotheses;
-      const double d = cost / r;
+      const double uncovered = samples > 0 ? 1.0 - static_cast<double>(union_covered.count()) / samples : -1;
+      const double d = cost / r + (samples > 0 ? coverage_cost * uncovered : 0.0);
       if (labelled > 0 && (d < best_cost - 1e-12 || (d < best_cost + 1e-12 && labelled > best_labelled))) {
         best_cost = d;
         best_labelled = labelled;
         best_label = label;
+        best_uncovered = uncovered;
       }
       return;
     }
     label[c] = -1;
-    Visit(c + 1, used, cost + mu, labelled);
+    Visit(c + 1, used, cost + mu, labelled, union_covered);
     for (int f = 0; f < kNumFingers; ++f) {
       if (used & (1u << f)) continue;
       if (!std::isfinite(nn[c][f])) {
@@ -112,7 +164,8 @@ struct Search {
         continue;
       }
       label[c] = f;
-      Visit(c + 1, used | (1u << f), cost + nn[c][f], labelled + 1);
+      Visit(c + 1, used | (1u << f), cost + nn[c][f], labelled + 1,
+            samples > 0 ? union_covered | covered[c][f] : union_covered);
     }
     label[c] = -1;
   }
@@ -120,8 +173,31 @@ struct Search {
 
 }  // namespace
 
+std::vector<Eigen::Vector3d> PoseRetrieval::FingerSamples(const std::vector<Eigen::Vector3f>& hand_points,
+                                                        const PalmFrame& palm) const {
+  const Eigen::Affine3d world_to_palm =
+      ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)).inverse();
+  std::vector<Eigen::Vector3d> fingers;
+  for (const Eigen::Vector3f& point : hand_points) {
+    const Eigen::Vector3d world = point.cast<double>();
+    const Eigen::Vector3d q = world_to_palm * world;
+    if (q.y() < 0) continue;  // the forearm's side of the wrist
+    if (q.y() > knuckle_y_ - options_.coverage_knuckle_margin_mm ||
+        q.x() < knuckle_x_min_ - options_.coverage_side_margin_mm ||
+        q.x() > knuckle_x_max_ + options_.coverage_side_margin_mm ||
+        std::abs(q.z()) > options_.coverage_plane_band_mm) {
+      fingers.push_back(world);
+    }
+  }
+  const size_t stride = (fingers.size() + kCoverageSamples - 1) / kCoverageSamples;
+  std::vector<Eigen::Vector3d> samples;
+  for (size_t k = 0; k < fingers.size(); k += std::max<size_t>(stride, 1)) samples.push_back(fingers[k]);
+  return samples;
+}
+
 RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& candidates,
-                                          const PalmFrame& palm, const DepthEvidence* free_space_depth) const {
+                                          const PalmFrame& palm, const DepthEvidence* free_space_depth,
+                                          const std::vector<Eigen::Vector3d>& finger_samples) const {
   RetrievalResult result;
   const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
   result.labels.assign(candidates.size(), -1);
@@ -136,6 +212,11 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
   s.r = r;
   s.mu = options_.mu_mm;
   s.nn.resize(r);
+  s.samples = static_cast<int>(finger_samples.size());
+  s.coverage_cost = options_.coverage_weight * options_.mu_mm;
+  s.covered.resize(s.samples > 0 ? r : 0);
+  std::vector<Eigen::Vector3d> samples_in_palm;
+  for (const Eigen::Vector3d& w : finger_samples) samples_in_palm.push_back(world_to_palm * w);
   std::vector<std::array<int, kNumFingers>> index(r);
   std::vector<std::array<double, kNumFingers>> tip_distance(r), free_space(r);
   for (int c = 0; c < r; ++c) {
@@ -152,16 +233,22 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
       }
       if (free_space_depth) free_space[c][f] = FreeSpaceCost(f, m.index, palm_to_world, *free_space_depth);
       s.nn[c][f] = m.distance_mm + options_.free_space_weight * free_space[c][f];
+      if (s.samples > 0) {
+        std::vector<Eigen::Vector3d> bones = chain_points_[f][m.index];
+        bones.push_back(databases_->finger(f).tips()[m.index].cast<double>());
+        s.covered[c][f] = Covered(samples_in_palm, bones, options_.coverage_radius_mm);
+      }
     }
   }
   s.label.assign(r, -1);
-  s.Visit(0, 0u, 0.0, 0);
+  s.Visit(0, 0u, 0.0, 0, CoverageBits());
   result.hypotheses = s.hypotheses;
   result.rejected = s.rejected;
   if (s.best_label.empty()) return result;
 
   result.valid = true;
   result.distance = s.best_cost;
+  result.uncovered = s.best_uncovered;
   result.pose = global;
   for (int c = 0; c < r; ++c) {
     const int f = s.best_label[c];
@@ -180,6 +267,12 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
                                         const PalmFrame& palm, const DepthEvidence& depth) const {
   const DepthEvidence* free_space_depth =
       HasDepth(depth) && options_.free_space_weight > 0 ? &depth : nullptr;
+  // The samples are chosen once, in the given palm frame, so that every shift is scored on the
+  // same points.
+  const std::vector<Eigen::Vector3d> finger_samples =
+      depth.hand_points != nullptr && options_.coverage_weight > 0
+          ? FingerSamples(*depth.hand_points, palm)
+          : std::vector<Eigen::Vector3d>();
   const double range = options_.palm_search_mm, step = options_.palm_search_step_mm;
   const int steps = range > 0 && step > 0 ? static_cast<int>(std::floor(range / step + 1e-9)) : 0;
   RetrievalResult best;
@@ -189,7 +282,7 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
     for (int j = -steps; j <= steps; ++j) {
       PalmFrame shifted = palm;
       shifted.origin += i * step * palm.x_axis() + j * step * palm.finger_axis();
-      RetrievalResult r = RetrieveAt(candidates, shifted, free_space_depth);
+      RetrievalResult r = RetrieveAt(candidates, shifted, free_space_depth, finger_samples);
       hypotheses += r.hypotheses;
       rejected += r.rejected;
       if (!r.valid) continue;

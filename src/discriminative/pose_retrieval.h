@@ -25,9 +25,21 @@
 // image, and a point the camera sees past (the measured surface farther than the point by more
 // than a tolerance) cannot be where the finger is. A tip can be in reach of more than one
 // finger's database; the chains that lead to it differ, and a wrong finger's bones may cross air
-// the camera looks through. (Not always: of the 13 frames of pose_retrieval_test where exact
-// tips and the true palm frame give a thumb/index swap, the test repairs 3; in the others the
-// wrong thumb stays on or behind the hand's surface.)
+// the camera looks through. (Not always: a wrong thumb whose bones stay on or behind the hand's
+// surface passes the test.)
+//
+// Each d_i, free space included, judges one finger alone, and a labelling that shifts every
+// finger by one (the middle finger's candidate called index, the ring's middle, ...) can fit each
+// tip about as well as the right one. What such a labelling leaves out is a finger the camera
+// sees: with the hand's points at hand (DepthEvidence::hand_points), the hand's finger points
+// (those beyond the palm: past its knuckle line, beside it, or off its plane) are sampled, a
+// sample counts as covered when it lies within coverage_radius_mm of a labelled finger's bones,
+// and the hypothesis pays
+//
+//   D'(L) = D(L) + coverage_weight · μ · (share of the samples no labelled finger covers).
+//
+// The hidden fingers' points stay uncovered under every labelling, so they cost all hypotheses
+// alike.
 //
 // The nearest neighbours and the free-space costs are independent of the rest of a hypothesis,
 // so each (candidate, finger) pair is looked up once (r x 5 queries) and the hypotheses reuse
@@ -67,20 +79,43 @@ struct RetrievalOptions {
   // edge still counts as seen) lies more than free_space_tolerance_mm behind it; the point's
   // cost is that excess, capped at μ. d_i grows by free_space_weight times the mean cost over
   // the finger's points. 0 turns the test off (the paper's measure). Measured on rendered
-  // sequences of the seven motions (pose_retrieval_test, 3 mm noise on the true tips), frames
-  // labelled right with the true palm frame, weight 0 -> 0.5 at 5 mm: 90.8 -> 92.7 % (seed 5),
-  // 89.3 -> 93.2, 93.3 -> 96.7, 83.6 -> 92.8 % (seeds 3, 7, 9); with the estimated palm frame
-  // 83.0 -> 86.9 %, 91.7 -> 91.2, 83.8 -> 85.2, 86.2 -> 92.3 %. Weight 1 did worse with the
-  // estimated frame: its errors of 20-60 mm put even the right finger in free space.
+  // sequences of the seven motions (pose_retrieval_test's frames, 3 mm noise on the true tips),
+  // frames labelled right with the estimated palm frame, weight 0 -> 0.5 at 5 mm, seeds 3, 5, 7,
+  // 9: 90.7 -> 96.6 %, 89.3 -> 94.7, 88.6 -> 93.3, 89.7 -> 94.4 % (with the true palm frame
+  // 91.8 -> 96.7 % over the four). Weight 1 did no better (95.0 %); earlier, when the estimated
+  // palm frame was 20-60 mm off in some frames, it did worse, putting even the right finger in
+  // free space.
   double free_space_weight = 0.5;
   double free_space_tolerance_mm = 5.0;
+  // Coverage test (with DepthEvidence::hand_points). A hand point is a finger point when, in the
+  // given palm frame, it lies past the wrist and either beyond the knuckle line less
+  // coverage_knuckle_margin_mm, or beside the index..little knuckles by more than
+  // coverage_side_margin_mm (the thumb), or farther than coverage_plane_band_mm from the palm's
+  // plane (curled fingers); at most kCoverageSamples of them, evenly spaced, are the samples. A
+  // sample is covered when it lies within coverage_radius_mm of a labelled finger's bones (its
+  // retrieved joints and tip; a finger's skin is 7-11 mm from its bones' axis). Measured on
+  // rendered sequences of the seven motions (pose_retrieval_test's frames, 3 mm noise on the true
+  // tips, estimated palm frame), frames labelled right, weight 0 -> 0.25: seeds 3, 5, 7, 9
+  // 94.7 -> 96.5 %, seeds 11-19 95.5 -> 96.4 %; weights 0.2-0.4 all gave 96.2-96.5 % on seeds
+  // 3-9, radii 12 and 18 mm 96.0 %. 0 turns the test off.
+  double coverage_weight = 0.25;
+  double coverage_radius_mm = 15.0;
+  double coverage_knuckle_margin_mm = 10.0;
+  double coverage_side_margin_mm = 10.0;
+  double coverage_plane_band_mm = 20.0;
 };
+
+// The coverage test's largest sample of finger points (RetrievalOptions).
+inline constexpr int kCoverageSamples = 256;
 
 // The depth image a retrieval may test its hypotheses against: CV_32FC1 millimetres (0 = no
 // measurement) of `camera`, the camera the candidates' coordinates come from.
+// `hand_points` (optional): the hand's points C_b (HandSegment::points, world mm), for the
+// coverage test.
 struct DepthEvidence {
   const cv::Mat* depth_mm = nullptr;
   const Camera* camera = nullptr;
+  const std::vector<Eigen::Vector3f>* hand_points = nullptr;
 };
 
 struct RetrievalResult {
@@ -90,7 +125,8 @@ struct RetrievalResult {
   std::vector<int> labels;       // per candidate: its finger (0 = thumb .. 4 = little) or -1
   std::vector<double> tip_distance_mm;   // per candidate: d_i of its label, or -1
   std::vector<double> free_space_mm;     // per candidate: its label's free-space cost, or -1
-  double distance = 0;           // D of the winner, mm
+  double distance = 0;           // D (D' with the coverage test) of the winner, mm
+  double uncovered = -1;         // the winner's share of finger samples left uncovered; -1: no test
   long hypotheses = 0;           // complete labellings scored (none of their tips beyond μ)
   long rejected = 0;             // partial labellings cut by the early rejection (each stands
                                  // for all the labellings that extend it)
@@ -117,9 +153,14 @@ class PoseRetrieval {
 
  private:
   // Hypothesise and test with the palm frame as given; with `free_space_depth` (non-null) every
-  // pair also pays its free-space cost.
+  // pair also pays its free-space cost, and with `finger_samples` non-empty (world mm) every
+  // hypothesis its coverage cost.
   RetrievalResult RetrieveAt(const std::vector<Eigen::Vector3d>& candidates, const PalmFrame& palm,
-                             const DepthEvidence* free_space_depth) const;
+                             const DepthEvidence* free_space_depth,
+                             const std::vector<Eigen::Vector3d>& finger_samples) const;
+  // The coverage test's samples: the finger points among `hand_points` for the palm at `palm`.
+  std::vector<Eigen::Vector3d> FingerSamples(const std::vector<Eigen::Vector3f>& hand_points,
+                                             const PalmFrame& palm) const;
   double FreeSpaceCost(int f, int entry, const Eigen::Affine3d& palm_to_world,
                        const DepthEvidence& depth) const;
 
@@ -129,6 +170,9 @@ class PoseRetrieval {
   // Per finger and database entry: the joints and bone midpoints of the finger's chain, tip
   // excluded, in the databases' palm frame (the free-space test's points).
   std::array<std::vector<std::vector<Eigen::Vector3d>>, kNumFingers> chain_points_;
+  // The index..little base joints in the databases' palm frame at the rest pose: the knuckle
+  // line's height (y) and their span across the palm (x), for the coverage test's finger points.
+  double knuckle_y_ = 0, knuckle_x_min_ = 0, knuckle_x_max_ = 0;
 };
 
 }  // namespace handtrack

@@ -91,8 +91,12 @@ void Score(const PoseRetrieval& retrieval, const std::vector<Eigen::Vector3d>& c
   }
 }
 
-// Both palm frames over the same frames, the depth image given to the retrieval or not.
-std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth) {
+// What the retrieval is given besides the candidates: nothing (the paper's measure), the depth
+// image (the free-space test), or the depth image and the hand's points (and the coverage test).
+enum class Evidence { kTipsOnly, kFreeSpace, kCoverage };
+
+// Both palm frames over the same frames.
+std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(Evidence evidence, uint64_t seed = 5) {
   const HandModel model = DefaultHandModel();
   const FingerDatabases dbs = FingerDatabases::Build(model);
   const PoseRetrieval retrieval(model, dbs);
@@ -104,7 +108,7 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth
     const MotionKind motion = static_cast<MotionKind>(m);
     PalmFrameEstimator estimator(PalmFrameOptionsForModel(model));
     const int frames_before = estimated.frames, right_before = estimated.right;
-    for (const auto& f : testing::RenderMotion(model, motion, 30, /*seed=*/5, /*stride=*/2)) {
+    for (const auto& f : testing::RenderMotion(model, motion, 30, seed, /*stride=*/2)) {
       const auto seg = SegmentHand(f.depth_mm, camera);
       const auto palm = seg ? estimator.Estimate(*seg, f.depth_mm, camera) : std::nullopt;
       std::vector<Eigen::Vector3d> candidates;
@@ -115,7 +119,9 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth
         truth.push_back(k);
       }
       if (candidates.size() < 3) continue;
-      const DepthEvidence depth = with_depth ? DepthEvidence{&f.depth_mm, &camera} : DepthEvidence{};
+      DepthEvidence depth;
+      if (evidence != Evidence::kTipsOnly) depth = {&f.depth_mm, &camera};
+      if (evidence == Evidence::kCoverage && seg) depth.hand_points = &seg->points;
       if (palm) Score(retrieval, candidates, truth, *palm, f.sites, depth, &estimated);
       else ++estimated.frames;  // no palm frame: labelled wrong
       Score(retrieval, candidates, truth, PalmFrameOfPose(model, f.pose), f.sites, depth, &exact);
@@ -124,41 +130,86 @@ std::pair<RetrievalScore, RetrievalScore> ScoreRenderedSequences(bool with_depth
                 MotionName(motion).c_str(), estimated.right - right_before,
                 estimated.frames - frames_before);
   }
+  const char* const names[] = {"tips only", "free-space test", "free-space and coverage tests"};
   for (const auto* s : {&estimated, &exact}) {
-    std::printf("%s, %s palm frame: %d frames, labelling right %.1f %%, retrieved tips within 10 mm "
-                "%.1f %% (mean %.1f mm)\n", with_depth ? "free-space test" : "tips only",
-                s == &exact ? "true" : "estimated", s->frames,
-                100 * s->LabelledRight(), 100 * s->TipsClose(), s->error_sum / std::max(1, s->tips));
+    std::printf("seed %d, %s, %s palm frame: %d frames, labelling right %.1f %%, retrieved tips within "
+                "10 mm %.1f %% (mean %.1f mm)\n", static_cast<int>(seed), names[static_cast<int>(evidence)],
+                s == &exact ? "true" : "estimated", s->frames, 100 * s->LabelledRight(), 100 * s->TipsClose(),
+                s->error_sum / std::max(1, s->tips));
   }
   return {estimated, exact};
 }
 
-// Regression floors at the measured values (estimated palm frame: 92.2 % labelled right, 95.8 %
-// of tips within 10 mm; true palm frame: 92.7 % and 96.1 %). The tips meet the target
-// (95 % within 10 mm with the estimated palm frame); the labelling is below its 95 %. The palm
-// frame is no longer the cause (it was: 86.9 % and 93.3 % before its centre came from the wrist,
-// palm_frame.h): the true palm frame does barely better. What is left are thumb/index swaps, where
-// both databases reach the same point and the wrong thumb's bones stay on or behind the hand's
-// surface, so that the free-space test cannot tell them apart, and the counting and pinch frames
-// (fingercount 24 of 26, pinch 24 of 30 frames right).
-TEST(PoseRetrievalTest, RenderedSequencesRegressionFloor) {
-  const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);
+// The targets, with the estimated palm frame: the labelling right in 95 % of the frames
+// with at least three visible tips, the retrieved tips within 10 mm. Measured: 95.6 % labelled
+// right, 95.8 % of the retrieved tips within 10 mm (true palm frame: 96.6 % and 97.4 %; with the
+// free-space test alone 94.7 % and 95.6 %). What is left, over seeds 3-9 (29 of 816 frames):
+// thumb/index swaps with the two tips 13-21 mm apart (11), labels shifted by one finger next to
+// a hidden or curled one (counting, fingerwave, flexex1), and middle/ring swaps.
+TEST(PoseRetrievalTest, RenderedSequencesMeetTheTargets) {
+  const auto [estimated, exact] = ScoreRenderedSequences(Evidence::kCoverage);
   ASSERT_GT(estimated.frames, 150);
-  EXPECT_GE(estimated.LabelledRight(), 0.92);
+  EXPECT_GE(estimated.LabelledRight(), 0.95);
   EXPECT_GE(estimated.TipsClose(), 0.95);
-  EXPECT_GE(exact.LabelledRight(), 0.92);
+  EXPECT_GE(exact.LabelledRight(), 0.95);
   EXPECT_GE(exact.TipsClose(), 0.96);
 }
 
 // The free-space test on the same frames: without the depth image (the paper's measure) the
-// labelling is right less often. Measured: 86.9 % / 90.8 % (estimated / true palm frame) without,
-// 92.2 % / 92.7 % with.
+// labelling is right less often. Measured, estimated / true palm frame: 89.3 % / 93.2 % without,
+// 94.7 % / 95.6 % with.
 TEST(PoseRetrievalTest, FreeSpaceTestLabelsMoreFramesRight) {
-  const auto [estimated_tips, exact_tips] = ScoreRenderedSequences(/*with_depth=*/false);
-  const auto [estimated, exact] = ScoreRenderedSequences(/*with_depth=*/true);
+  const auto [estimated_tips, exact_tips] = ScoreRenderedSequences(Evidence::kTipsOnly);
+  const auto [estimated, exact] = ScoreRenderedSequences(Evidence::kFreeSpace);
   ASSERT_EQ(estimated.frames, estimated_tips.frames);
   EXPECT_GE(estimated.right, estimated_tips.right + 5);
   EXPECT_GE(exact.right, exact_tips.right + 3);
+}
+
+// The coverage test on seeds not used to choose its weight and radius (11-19, estimated palm
+// frame). Measured: 969 -> 978 of 1015 frames labelled right (95.5 -> 96.4 %).
+TEST(PoseRetrievalTest, CoverageTestLabelsMoreFramesRight) {
+  int free_right = 0, coverage_right = 0, frames = 0;
+  for (uint64_t seed : {11, 13, 15, 17, 19}) {
+    const RetrievalScore free = ScoreRenderedSequences(Evidence::kFreeSpace, seed).first;
+    const RetrievalScore coverage = ScoreRenderedSequences(Evidence::kCoverage, seed).first;
+    ASSERT_EQ(free.frames, coverage.frames);
+    free_right += free.right;
+    coverage_right += coverage.right;
+    frames += coverage.frames;
+  }
+  std::printf("seeds 11-19: %d of %d frames right with the free-space test, %d with both tests\n",
+              free_right, frames, coverage_right);
+  EXPECT_GE(coverage_right, free_right + 5);
+  EXPECT_GE(coverage_right, 0.95 * frames);
+}
+
+// The coverage share on a rendered open hand with the true palm frame: with all five true tips
+// labelled, most finger points lie near a retrieved finger (measured: 20 % do not, mostly palm
+// points just below the knuckles, between the fingers' bases, which no finger's bones reach);
+// without the index finger's tip its points are left over too (32 %); without the hand's points
+// there is no test.
+TEST(PoseRetrievalTest, CoverageIsTheShareOfFingerPointsLeftOver) {
+  const HandModel model = DefaultHandModel();
+  const FingerDatabases dbs = FingerDatabases::Build(model);
+  const PoseRetrieval retrieval(model, dbs);
+  const Camera camera = testing::DepthOnlyRig().cameras[0];
+  const testing::DepthFrame f = testing::RenderMotion(model, MotionKind::kAbdAdd, 1, /*seed=*/3)[0];
+  const auto seg = SegmentHand(f.depth_mm, camera);
+  ASSERT_TRUE(seg.has_value());
+  const PalmFrame palm = PalmFrameOfPose(model, f.pose);
+  const DepthEvidence evidence{&f.depth_mm, &camera, &seg->points};
+  const std::vector<Eigen::Vector3d> all(f.sites.begin(), f.sites.begin() + kNumFingers);
+  std::vector<Eigen::Vector3d> no_index = all;
+  no_index.erase(no_index.begin() + 1);
+  const RetrievalResult five = retrieval.Retrieve(all, palm, evidence);
+  const RetrievalResult four = retrieval.Retrieve(no_index, palm, evidence);
+  std::printf("uncovered: %.3f with five tips, %.3f without the index tip\n", five.uncovered, four.uncovered);
+  EXPECT_EQ(five.labels, (std::vector<int>{0, 1, 2, 3, 4}));
+  EXPECT_EQ(four.labels, (std::vector<int>{0, 2, 3, 4}));
+  EXPECT_LT(five.uncovered, 0.25);
+  EXPECT_GT(four.uncovered, five.uncovered + 0.1);
+  EXPECT_EQ(retrieval.Retrieve(all, palm, DepthEvidence{&f.depth_mm, &camera}).uncovered, -1.0);
 }
 
 // The free-space cost of a finger is what its bones cross in front of the measured surface. On
