@@ -18,10 +18,14 @@
 //   the same SVM alone, its threshold tuned for it          0.827/0.822/0.836, 0.83/0.98/0.95
 //   13 neighbourhood features on its 20 suppressed candidates 0.861/0.864/0.882, 0.54/0.69/0.72
 //   + rays and polar depths, on local maxima (these trees)    0.913/0.904/0.911, 0.47/0.60/0.60
-// (The SVM is the same in all three.) What is left: 5.4-6.1 % of the visible tips have no local
-// maximum above -1 within 10 mm inside the palm filter's range, 2.7 % of them lying within its
-// 30 mm of the palm centre (above -2: 3.8-5.0 %, but the extra maxima moved recall by -0.4 to
-// +0.5 points: the trees rank them low); the rest, 3.2-3.5 %, lose to a false candidate or a
+// (The SVM is the same in all three.) Those frames still had the synthetic pinch's thumb tip
+// inside the finger's, two visible tips that one candidate could match; since the tips touch
+// instead (synth/motions.h), the second and third rows are 0.869/0.873/0.893, 0.52/0.67/0.69
+// and 0.926/0.917/0.925, 0.44/0.54/0.55, and the shipped model, retrained on such frames,
+// 0.931/0.917/0.925, 0.46/0.57/0.62. What was left before: 5.4-6.1 % of the visible tips had no
+// local maximum above -1 within 10 mm inside the palm filter's range, 2.7 % of them lying within
+// its 30 mm of the palm centre (above -2: 3.8-5.0 %, but the extra maxima moved recall by -0.4
+// to +0.5 points: the trees rank them low); the rest, 3.2-3.5 %, lost to a false candidate or a
 // neighbour's suppression.
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function

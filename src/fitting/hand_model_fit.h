@@ -29,10 +29,13 @@ namespace handtrack {
 struct HandModelFitOptions {
   // The overall scales the fit starts from (the best after `pose_iterations` pose-only and
   // `start_iterations` joint steps goes on), and the Levenberg-Marquardt iterations it then runs
-  // over shape and poses together.
+  // over shape and poses together. 8 joint steps were too few to compare the starts by: on a
+  // 1.15 hand's calibration (tests/fitting) the fit then ended at an overall scale of 1.075, the
+  // fingers long to make up (palm bone -6.5 %); after 12 or 16 steps at 1.124 and 1.121 (-2.3
+  // and -2.6 %).
   std::vector<double> start_scales = {0.8, 0.9, 1.0, 1.1, 1.2};
   int pose_iterations = 8;
-  int start_iterations = 8;
+  int start_iterations = 12;
   int iterations = 20;
   // Then every finger's flexion is re-seeded on a grid, and these palm lengths (factors of the
   // fitted overall scale, the fingers' own lengths kept) are tried from the fitted poses; the

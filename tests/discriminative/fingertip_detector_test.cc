@@ -328,14 +328,15 @@ TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.904 of 676 visible fingertips within 10 mm, mean error 2.22 mm, 0.60 false candidates per
-// frame after the palm filter (ground-truth palm centre). The same SVM with version 3's second
-// stage (13 features, on its 20 suppressed candidates): 0.864, 2.32 mm and 0.69; the SVM alone:
-// 0.822, 2.28 mm and 0.98 (the model before, 8x8 cells and 9 unsigned bins: 0.726, 2.92 mm and
-// 1.44). The bounds are the measurements rounded against us; the method's recall target (>= 95 %)
-// is not reached: 6.1 % of the visible tips have no SVM local maximum within 10 mm in the palm
-// filter's range (curled fingers' tips lie on the palm, 2.7 % within the filter's 30 mm, and
-// fingers pointing at the camera show no tip outline).
+// 0.917 of 676 visible fingertips within 10 mm, mean error 2.23 mm, 0.57 false candidates per
+// frame after the palm filter (ground-truth palm centre). Version 3's second stage (13 features,
+// on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. Before the synthetic pinch's
+// tips touched instead of coinciding, the SVM alone gave 0.822, 2.28 mm and 0.98 (the model
+// before, 8x8 cells and 9 unsigned bins: 0.726, 2.92 mm and 1.44). The bounds are the
+// measurements rounded against us; the method's recall target (>= 95 %) is not reached: about
+// 6 % of the visible tips have no SVM local maximum within 10 mm in the palm filter's range
+// (curled fingers' tips lie on the palm, 2.7 % within the filter's 30 mm, and fingers pointing
+// at the camera show no tip outline).
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -343,8 +344,8 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.90);
-  EXPECT_LE(q.FalsePerFrame(), 0.65);
+  EXPECT_GE(q.Recall(), 0.91);
+  EXPECT_LE(q.FalsePerFrame(), 0.60);
   EXPECT_LE(q.mean_error_mm, 2.25);
 }
 
@@ -409,7 +410,7 @@ TEST(FingertipDetector, RealKinectFrame) {
     found += best <= 15.0 ? 1 : 0;
   }
   std::printf("NYU: %d of 5 fingertips within 15 mm (%zu candidates after the palm filter)\n", found, tips.size());
-  // Measured: all five within 5.0-8.9 mm (version 3's second stage: 3.6-9.0 mm). With the SVM
+  // Measured: all five within 4.6-8.8 mm (version 3's second stage: 3.6-9.0 mm). With the SVM
   // score alone the ring tip's window ranked sixth, below a false candidate on the palm, and 4 of
   // 5 were found.
   EXPECT_EQ(found, 5);

@@ -114,10 +114,14 @@ TEST_P(HandModelFitTest, FromTheTruePosesTheFitFindsTheBoneLengths) {
 // rendered hand's, on all seven hands, the palm's own length within 5 % too; a mismatched size
 // must also at least halve the default model's length error.
 // Measured (mean / worst finger bone length error, mm; the default model's mean in brackets;
-// the palm bone's error): scale 0.85 0.33 / 0.87 (4.42; -1.3 %), 0.92 0.60 / 1.23 (2.36; -2.1 %),
-// 1.08 0.18 / 0.36 (2.36; -0.6 %), 1.15 0.85 / 2.40 (4.42; -1.5 %); shape 1 0.47 / 1.55 (1.35;
-// -2.1 %), 2 1.18 / 2.32 (1.64; +0.2 %), 3 0.80 / 1.72 (0.62: that hand is close to the default
-// already, and the fit's scatter is as large as its difference; -2.2 %). With version 3's second
+// the palm bone's error): scale 0.85 0.39 / 1.21 (4.42; -1.0 %), 0.92 0.61 / 1.19 (2.36; -2.3 %),
+// 1.08 1.14 / 2.68 (2.36; -3.5 %), 1.15 0.88 / 1.94 (4.42; -2.3 %); shape 1 0.69 / 2.26 (1.35;
+// -1.3 %), 2 0.85 / 1.47 (1.64; +1.2 %), 3 0.42 / 1.24 (0.62: that hand is close to the default
+// already, and the fit's scatter is as large as its difference; -1.4 %). With the detector trained
+// on pinches whose tips coincided (before its starts were compared after 12 steps instead of 8):
+// 0.33 / 0.87, 0.60 / 1.23, 0.18 / 0.36, 0.85 / 2.40, 0.47 / 1.55, 1.18 / 2.32 and 0.80 / 1.72
+// (palm bone -2.2 to +0.2 %); the retrained detector's starts compared after 8 steps put the 1.15
+// hand's palm bone at -6.5 % (overall scale 1.075, the fingers long to make up). With version 3's second
 // stage in the detector the starts gave 0.10 / 0.28, 0.24 / 0.75, 0.40 / 1.13, 0.45 / 1.66,
 // 0.70 / 1.72, 0.96 / 2.14 and 0.64 / 1.41 (palm bone -1.6 to +1.5 %), with the SVM alone 0.40 /
 // 0.93, 0.67 / 1.16, 0.40 / 1.13, 0.24 / 0.80, 0.71 / 1.57, 1.13 / 2.63 and 0.81 / 2.06 (palm
