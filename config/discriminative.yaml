@@ -36,6 +36,11 @@ retrieval:
   palm_search_step_mm: 5.
   free_space_weight: 0.5
   free_space_tolerance_mm: 5.
+  coverage_weight: 0.25
+  coverage_radius_mm: 15.
+  coverage_knuckle_margin_mm: 10.
+  coverage_side_margin_mm: 10.
+  coverage_plane_band_mm: 20.
   palm_distance_margin_mm: 15.
 databases:
   levels: 8

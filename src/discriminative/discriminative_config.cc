@@ -87,6 +87,11 @@ DiscriminativeOptions ParseDiscriminativeConfig(std::string_view text, const std
   ret.Double("palm_search_step_mm", &o.retrieval.palm_search_step_mm, 0.1, 100);
   ret.Double("free_space_weight", &o.retrieval.free_space_weight, 0, 100);
   ret.Double("free_space_tolerance_mm", &o.retrieval.free_space_tolerance_mm, 0, 100);
+  ret.Double("coverage_weight", &o.retrieval.coverage_weight, 0, 100);
+  ret.Double("coverage_radius_mm", &o.retrieval.coverage_radius_mm, 0.1, 100);
+  ret.Double("coverage_knuckle_margin_mm", &o.retrieval.coverage_knuckle_margin_mm, -100, 100);
+  ret.Double("coverage_side_margin_mm", &o.retrieval.coverage_side_margin_mm, -100, 100);
+  ret.Double("coverage_plane_band_mm", &o.retrieval.coverage_plane_band_mm, 0, 100);
   ret.Double("palm_distance_margin_mm", &o.palm_distance_margin_mm, 0, kBig);
 
   Section db(fs, "databases", source);

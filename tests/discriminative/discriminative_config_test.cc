@@ -36,6 +36,11 @@ TEST(DiscriminativeConfigTest, BuiltInFileHasTheCodeDefaults) {
   EXPECT_EQ(file.retrieval.palm_search_step_mm, code.retrieval.palm_search_step_mm);
   EXPECT_EQ(file.retrieval.free_space_weight, code.retrieval.free_space_weight);
   EXPECT_EQ(file.retrieval.free_space_tolerance_mm, code.retrieval.free_space_tolerance_mm);
+  EXPECT_EQ(file.retrieval.coverage_weight, code.retrieval.coverage_weight);
+  EXPECT_EQ(file.retrieval.coverage_radius_mm, code.retrieval.coverage_radius_mm);
+  EXPECT_EQ(file.retrieval.coverage_knuckle_margin_mm, code.retrieval.coverage_knuckle_margin_mm);
+  EXPECT_EQ(file.retrieval.coverage_side_margin_mm, code.retrieval.coverage_side_margin_mm);
+  EXPECT_EQ(file.retrieval.coverage_plane_band_mm, code.retrieval.coverage_plane_band_mm);
   EXPECT_EQ(file.palm_distance_margin_mm, code.palm_distance_margin_mm);
   EXPECT_EQ(file.databases.levels, code.databases.levels);
 }
@@ -66,6 +71,7 @@ TEST(DiscriminativeConfigTest, BadValuesNameTheField) {
   EXPECT_NE(message("segmentation:\n  box_min: [ 0, 0, 900 ]\n").find("box_min"), std::string::npos);
   EXPECT_NE(message("retrieval:\n  mu_mm: abc\n").find("mu_mm"), std::string::npos);
   EXPECT_NE(message("retrieval:\n  free_space_weight: -1\n").find("free_space_weight"), std::string::npos);
+  EXPECT_NE(message("retrieval:\n  coverage_radius_mm: 0\n").find("coverage_radius_mm"), std::string::npos);
   EXPECT_NE(message("retrieval: [ 1").find("bad.yaml"), std::string::npos);
   EXPECT_THROW(LoadDiscriminativeConfig("/nonexistent/discriminative.yaml"), Error);
 }
