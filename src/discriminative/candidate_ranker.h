@@ -22,11 +22,12 @@
 // inside the finger's, two visible tips that one candidate could match; since the tips touch
 // instead (synth/motions.h), the second and third rows are 0.869/0.873/0.893, 0.52/0.67/0.69
 // and 0.926/0.917/0.925, 0.44/0.54/0.55, and the shipped model, retrained on such frames,
-// 0.931/0.917/0.925, 0.46/0.57/0.62. What was left before: 5.4-6.1 % of the visible tips had no
-// local maximum above -1 within 10 mm inside the palm filter's range, 2.7 % of them lying within
-// its 30 mm of the palm centre (above -2: 3.8-5.0 %, but the extra maxima moved recall by -0.4
-// to +0.5 points: the trees rank them low); the rest, 3.2-3.5 %, lost to a false candidate or a
-// neighbour's suppression.
+// 0.931/0.917/0.925, 0.46/0.57/0.62. What is left: 4.5-5.2 % of the visible tips have no local
+// maximum above -1 within 10 mm inside the palm filter's range, most of them (24-29 of 30-35 per
+// seed) tips of fingers curled within 60 mm of the palm centre (on the earlier frames, maxima
+// above -2 left 1.1-1.6 points fewer without one, but moved recall by -0.4 to +0.5 points: the
+// trees rank them low); the rest, 1.9-3.1 %, lose to a false candidate or a neighbour's
+// suppression.
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),

@@ -333,10 +333,10 @@ TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
 // on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. Before the synthetic pinch's
 // tips touched instead of coinciding, the SVM alone gave 0.822, 2.28 mm and 0.98 (the model
 // before, 8x8 cells and 9 unsigned bins: 0.726, 2.92 mm and 1.44). The bounds are the
-// measurements rounded against us; the method's recall target (>= 95 %) is not reached: about
-// 6 % of the visible tips have no SVM local maximum within 10 mm in the palm filter's range
-// (curled fingers' tips lie on the palm, 2.7 % within the filter's 30 mm, and fingers pointing
-// at the camera show no tip outline).
+// measurements rounded against us; the method's recall target (>= 95 %) is not reached: 5.2 %
+// of the visible tips have no SVM local maximum within 10 mm in the palm filter's range, 29 of
+// those 35 tips of fingers curled within 60 mm of the palm centre (their tips lie on the palm,
+// and fingers pointing at the camera show no tip outline).
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
