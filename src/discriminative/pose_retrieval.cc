@@ -55,11 +55,12 @@ double SquaredSegmentDistance(const Eigen::Vector3d& p, const Eigen::Vector3d& a
   return (a + t * ab - p).squaredNorm();
 }
 
-// The samples (palm frame) within `radius` of the polyline `bones` (palm frame).
-CoverageBits Covered(const std::vector<Eigen::Vector3d>& samples, const std::vector<Eigen::Vector3d>& bones,
-                     double radius) {
-  Eigen::Vector3d lo = bones.front(), hi = bones.front();
-  for (const Eigen::Vector3d& p : bones) {
+// The samples (palm frame) within `radius` of a finger's bones: the polyline through its chain's
+// points and on to its tip (palm frame).
+CoverageBits Covered(const std::vector<Eigen::Vector3d>& samples, const std::vector<Eigen::Vector3d>& chain,
+                     const Eigen::Vector3d& tip, double radius) {
+  Eigen::Vector3d lo = tip, hi = tip;
+  for (const Eigen::Vector3d& p : chain) {
     lo = lo.cwiseMin(p);
     hi = hi.cwiseMax(p);
   }
@@ -69,8 +70,9 @@ CoverageBits Covered(const std::vector<Eigen::Vector3d>& samples, const std::vec
   for (size_t k = 0; k < samples.size(); ++k) {
     const Eigen::Vector3d& q = samples[k];
     if ((q.array() < lo.array()).any() || (q.array() > hi.array()).any()) continue;
-    for (size_t i = 0; i + 1 < bones.size(); ++i) {
-      if (SquaredSegmentDistance(q, bones[i], bones[i + 1]) < radius * radius) {
+    for (size_t i = 0; i < chain.size(); ++i) {
+      const Eigen::Vector3d& next = i + 1 < chain.size() ? chain[i + 1] : tip;
+      if (SquaredSegmentDistance(q, chain[i], next) < radius * radius) {
         covered.set(k);
         break;
       }
@@ -234,9 +236,9 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
       if (free_space_depth) free_space[c][f] = FreeSpaceCost(f, m.index, palm_to_world, *free_space_depth);
       s.nn[c][f] = m.distance_mm + options_.free_space_weight * free_space[c][f];
       if (s.samples > 0) {
-        std::vector<Eigen::Vector3d> bones = chain_points_[f][m.index];
-        bones.push_back(databases_->finger(f).tips()[m.index].cast<double>());
-        s.covered[c][f] = Covered(samples_in_palm, bones, options_.coverage_radius_mm);
+        s.covered[c][f] = Covered(samples_in_palm, chain_points_[f][m.index],
+                                  databases_->finger(f).tips()[m.index].cast<double>(),
+                                  options_.coverage_radius_mm);
       }
     }
   }

@@ -655,7 +655,7 @@ std::vector<std::optional<Pose>> TrackedStarts(const DatasetReader& reader, cons
 // The discriminative stage of the starts' tracking is the caller's as it is: it once had to be
 // frozen too (without the retrieval's free-space test, the palm centre from the palm points
 // alone), until the fit measured free space on the hand only; since then the fits from depth
-// meet their bounds with the shipped options (palm bone -2.2 to +0.2 % on the seven hands).
+// meet their bounds with the shipped options (palm bone -3.5 to +1.2 % on the seven hands).
 TrackerConfig FitTrackerConfig(TrackerConfig c) {
   c.similarity.background_weight = 0;
   c.similarity.shader_arithmetic = false;

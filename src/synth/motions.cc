@@ -235,8 +235,8 @@ class PinchPoses {
 
  private:
   // (|tip_thumb - tip_f| - d)² + λ |Θ - Θ_nominal|² over the solved angles; updates `kin`.
-  static double Cost(HandKinematics& kin, const HandModel& model, const std::vector<int>& params,
-                     const Pose& nominal, const Pose& pose, int tip, double contact, double lambda) {
+  static double Cost(HandKinematics& kin, const std::vector<int>& params, const Pose& nominal,
+                     const Pose& pose, int tip, double contact, double lambda) {
     kin.Update(pose);
     const auto sites = kin.Sites();
     const double gap = (sites[kThumbTip] - sites[tip]).norm() - contact;
@@ -264,6 +264,7 @@ class PinchPoses {
 
     HandKinematics kin(model);
     Pose pose = nominal;
+    double cost = Cost(kin, params, nominal, pose, tip, contact, kLambda);
     for (int iteration = 0; iteration < 100; ++iteration) {
       kin.Update(pose);
       const auto sites = kin.Sites();
@@ -280,14 +281,15 @@ class PinchPoses {
       const Eigen::VectorXd step = A.ldlt().solve(-b);
       // The residual is not linear in Θ (the tips swing past each other): halve the step until
       // the cost goes down.
-      const double cost_now = Cost(kin, model, params, nominal, pose, tip, contact, kLambda);
       bool moved = false;
       for (double scale = 1.0; scale > 1e-3 && !moved; scale *= 0.5) {
         Pose trial = pose;
         for (int a = 0; a < n; ++a) trial[params[a]] += scale * step[a];
         trial = ClampToLimits(model, trial);
-        if (Cost(kin, model, params, nominal, trial, tip, contact, kLambda) < cost_now) {
+        const double trial_cost = Cost(kin, params, nominal, trial, tip, contact, kLambda);
+        if (trial_cost < cost) {
           pose = trial;
+          cost = trial_cost;
           moved = true;
         }
       }

@@ -184,17 +184,30 @@ TEST(PoseRetrievalTest, CoverageTestLabelsMoreFramesRight) {
   EXPECT_GE(coverage_right, 0.95 * frames);
 }
 
+// The default hand, its databases and retrieval, and one rendered frame of an open hand (abdadd,
+// seed 3) seen by the depth camera. Not copyable: the retrieval points at the model and tables.
+struct OpenHand {
+  HandModel model = DefaultHandModel();
+  FingerDatabases dbs = FingerDatabases::Build(model);
+  PoseRetrieval retrieval{model, dbs};
+  Camera camera = testing::DepthOnlyRig().cameras[0];
+  testing::DepthFrame frame = testing::RenderMotion(model, MotionKind::kAbdAdd, 1, /*seed=*/3)[0];
+  OpenHand() = default;
+  OpenHand(const OpenHand&) = delete;
+  OpenHand& operator=(const OpenHand&) = delete;
+};
+
 // The coverage share on a rendered open hand with the true palm frame: with all five true tips
 // labelled, most finger points lie near a retrieved finger (measured: 20 % do not, mostly palm
 // points just below the knuckles, between the fingers' bases, which no finger's bones reach);
 // without the index finger's tip its points are left over too (32 %); without the hand's points
 // there is no test.
 TEST(PoseRetrievalTest, CoverageIsTheShareOfFingerPointsLeftOver) {
-  const HandModel model = DefaultHandModel();
-  const FingerDatabases dbs = FingerDatabases::Build(model);
-  const PoseRetrieval retrieval(model, dbs);
-  const Camera camera = testing::DepthOnlyRig().cameras[0];
-  const testing::DepthFrame f = testing::RenderMotion(model, MotionKind::kAbdAdd, 1, /*seed=*/3)[0];
+  const OpenHand hand;
+  const HandModel& model = hand.model;
+  const PoseRetrieval& retrieval = hand.retrieval;
+  const Camera& camera = hand.camera;
+  const testing::DepthFrame& f = hand.frame;
   const auto seg = SegmentHand(f.depth_mm, camera);
   ASSERT_TRUE(seg.has_value());
   const PalmFrame palm = PalmFrameOfPose(model, f.pose);
@@ -218,11 +231,12 @@ TEST(PoseRetrievalTest, CoverageIsTheShareOfFingerPointsLeftOver) {
 // be) the same entry costs more than the tolerance, and with holes there instead (no
 // measurement) nothing again.
 TEST(PoseRetrievalTest, FreeSpaceCostIsWhatTheFingerCrosses) {
-  const HandModel model = DefaultHandModel();
-  const FingerDatabases dbs = FingerDatabases::Build(model);
-  const PoseRetrieval retrieval(model, dbs);
-  const Camera camera = testing::DepthOnlyRig().cameras[0];
-  const testing::DepthFrame f = testing::RenderMotion(model, MotionKind::kAbdAdd, 1, /*seed=*/3)[0];
+  const OpenHand hand;
+  const HandModel& model = hand.model;
+  const FingerDatabases& dbs = hand.dbs;
+  const PoseRetrieval& retrieval = hand.retrieval;
+  const Camera& camera = hand.camera;
+  const testing::DepthFrame& f = hand.frame;
   const PalmFrame palm = PalmFrameOfPose(model, f.pose);
   const Eigen::Affine3d world_to_palm =
       ModelPalmToWorld(model, GlobalPoseFromPalmFrame(model, palm)).inverse();
