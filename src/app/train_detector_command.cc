@@ -72,9 +72,11 @@ int RunTrainDetector(const TrainDetectorOptions& o) {
   model.trained_with = TrainedWith(o);
   SaveDetectorModel(model, o.out);
   std::printf("trained in %.1f s: %d positives, %d random and %d hard negatives (4 rotations each); "
-              "SVM threshold %.4f; %zu ranker trees, threshold %.4f; validation detection recall %.3f; wrote %s\n",
+              "SVM threshold %.4f; %zu ranker trees, threshold %.4f; %zu tip depth trees; validation detection "
+              "recall %.3f; wrote %s\n",
               report.seconds, report.positives, report.random_negatives, report.hard_negatives, model.threshold,
-              model.ranker.trees.size(), model.ranker.threshold, report.validation_detection_recall, o.out.c_str());
+              model.ranker.trees.size(), model.ranker.threshold, model.tip_depth.trees.size(),
+              report.validation_detection_recall, o.out.c_str());
   if (o.test_frames > 0) {
     // Held out: seeds that training and validation never use.
     const Rig rig = DefaultRig();
@@ -121,7 +123,8 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
       "Train the HOG + linear-SVM fingertip detector on synthetic depth frames (the seven motion "
       "families rendered with sensor noise; positives at visible fingertips, random and hard "
       "negatives, each in 4 rotations), tune its threshold for recall, train the second stage that "
-      "re-scores its candidates, write the model, then report "
+      "re-scores its candidates and says how deep behind the surface each one's fingertip lies, "
+      "write the model, then report "
       "recall and false candidates on held-out frames");
   cmd->add_option("--out", o->out, "Model file to write (YAML; written atomically)")->required();
   cmd->add_option("--seed", o->seed, "Seed of the training frames (validation: seed+1000, test: seed+2000)")
@@ -142,7 +145,8 @@ void AddTrainDetectorCommand(CLI::App& app, Run* run) {
   CLI::Option* ranker_frames = cmd->add_option("--ranker-frames", o->ranker_frames,
                   "Frames (seed+6000) whose candidates train the second stage, boosted trees that re-score "
                   "the SVM's local maxima from their depth neighbourhood before non-maximum suppression "
-                  "(0 = none: the SVM score ranks; default: one and a half times --frames)");
+                  "and regress each one's fingertip depth behind the surface (0 = none: the SVM score "
+                  "ranks, every tip at a constant depth; default: one and a half times --frames)");
   cmd->callback([run, o, ranker_frames] {
     o->ranker_frames_given = ranker_frames->count() > 0;
     *run = [o] { return RunTrainDetector(*o); };

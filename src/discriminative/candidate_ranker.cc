@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <limits>
 #include <numeric>
 
@@ -177,6 +178,12 @@ float CandidateRanker::Score(const RankerFeatures& x) const {
   return s;
 }
 
+float TipDepthRegressor::Offset(const RankerFeatures& x) const {
+  float s = bias;
+  for (const RankerTree& t : trees) s += t.Evaluate(x);
+  return s;
+}
+
 namespace {
 
 // The best split of the samples in `index` (gain of the Newton step, Chen and Guestrin Eq. 7).
@@ -241,27 +248,22 @@ Split BestSplit(const BinnedSamples& b, const std::vector<int>& index, const std
   return best;
 }
 
-}  // namespace
-
-CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const std::vector<uint8_t>& y,
-                                     const RankerTrainingOptions& options) {
-  CandidateRanker ranker;
+// Gradient boosting of depth-two trees (Friedman 2001, with Newton leaf values): `gradients`
+// fills the loss's first and second derivatives at the current scores. Returns the trees, the
+// stored leaves shrunk by the learning rate.
+std::vector<RankerTree> BoostTrees(const std::vector<RankerFeatures>& x, float bias,
+                                   const RankerTrainingOptions& options,
+                                   const std::function<void(const std::vector<double>& score, std::vector<double>* g,
+                                                            std::vector<double>* h)>& gradients) {
   const size_t n = x.size();
-  if (n == 0) return ranker;
   if (options.cuts < 2 || options.cuts > 256) throw Error("ranker training: cuts must be in [2, 256]");
   const BinnedSamples binned = Bin(x, options.cuts);
-  const double positives = std::accumulate(y.begin(), y.end(), 0.0);
-  const double prior = std::clamp(positives / n, 1e-3, 1 - 1e-3);
-  ranker.bias = static_cast<float>(std::log(prior / (1 - prior)));
-  std::vector<double> score(n, ranker.bias), g(n), h(n);
+  std::vector<double> score(n, bias), g(n), h(n);
   std::vector<int> all(n);
   std::iota(all.begin(), all.end(), 0);
+  std::vector<RankerTree> trees;
   for (int round = 0; round < options.rounds; ++round) {
-    for (size_t i = 0; i < n; ++i) {
-      const double p = 1 / (1 + std::exp(-score[i]));
-      g[i] = p - y[i];
-      h[i] = p * (1 - p);
-    }
+    gradients(score, &g, &h);
     RankerTree t;
     const Split root = BestSplit(binned, all, g, h, options.l2);
     t.feature = root.feature;
@@ -283,9 +285,48 @@ CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const
     }
     for (int l = 0; l < 4; ++l) t.leaf[l] = static_cast<float>(-options.learning_rate * gs[l] / (hs[l] + options.l2));
     for (size_t i = 0; i < n; ++i) score[i] += t.leaf[leaf[i]];
-    ranker.trees.push_back(t);
+    trees.push_back(t);
   }
+  return trees;
+}
+
+}  // namespace
+
+CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const std::vector<uint8_t>& y,
+                                     const RankerTrainingOptions& options) {
+  CandidateRanker ranker;
+  const size_t n = x.size();
+  if (n == 0) return ranker;
+  const double positives = std::accumulate(y.begin(), y.end(), 0.0);
+  const double prior = std::clamp(positives / n, 1e-3, 1 - 1e-3);
+  ranker.bias = static_cast<float>(std::log(prior / (1 - prior)));
+  // Logistic loss: g = p - y, h = p (1 - p).
+  ranker.trees = BoostTrees(x, ranker.bias, options, [&](const std::vector<double>& score, std::vector<double>* g,
+                                                           std::vector<double>* h) {
+    for (size_t i = 0; i < n; ++i) {
+      const double p = 1 / (1 + std::exp(-score[i]));
+      (*g)[i] = p - y[i];
+      (*h)[i] = p * (1 - p);
+    }
+  });
   return ranker;
+}
+
+TipDepthRegressor TrainTipDepthRegressor(const std::vector<RankerFeatures>& x, const std::vector<float>& offset_mm,
+                                         const RankerTrainingOptions& options) {
+  TipDepthRegressor regressor;
+  const size_t n = x.size();
+  if (n == 0) return regressor;
+  regressor.bias = static_cast<float>(std::accumulate(offset_mm.begin(), offset_mm.end(), 0.0) / n);
+  // Squared loss: g = prediction - target, h = 1.
+  regressor.trees = BoostTrees(x, regressor.bias, options, [&](const std::vector<double>& score,
+                                                               std::vector<double>* g, std::vector<double>* h) {
+    for (size_t i = 0; i < n; ++i) {
+      (*g)[i] = score[i] - offset_mm[i];
+      (*h)[i] = 1.0;
+    }
+  });
+  return regressor;
 }
 
 }  // namespace handtrack

@@ -21,13 +21,17 @@
 // (The SVM is the same in all three.) Those frames still had the synthetic pinch's thumb tip
 // inside the finger's, two visible tips that one candidate could match; since the tips touch
 // instead (synth/motions.h), the second and third rows are 0.869/0.873/0.893, 0.52/0.67/0.69
-// and 0.926/0.917/0.925, 0.44/0.54/0.55, and the shipped model, retrained on such frames,
-// 0.931/0.917/0.925, 0.46/0.57/0.62. What is left: 4.5-5.2 % of the visible tips have no local
-// maximum above -1 within 10 mm inside the palm filter's range, most of them (24-29 of 30-35 per
-// seed) tips of fingers curled within 60 mm of the palm centre (on the earlier frames, maxima
-// above -2 left 1.1-1.6 points fewer without one, but moved recall by -0.4 to +0.5 points: the
-// trees rank them low); the rest, 1.9-3.1 %, lose to a false candidate or a neighbour's
-// suppression.
+// and 0.926/0.917/0.925, 0.44/0.54/0.55, and the model retrained on such frames
+// 0.931/0.917/0.925, 0.46/0.57/0.62. Then two changes for the tips of curled fingers:
+//   the palm filter's band from 20 mm instead of 30 (retrained) 0.935/0.922/0.931, 0.41/0.52/0.54
+//   + the tip depth regressor (TipDepthRegressor; shipped)     0.944/0.935/0.941, 0.35/0.44/0.50
+// and the mean error of the found tips went 2.2-2.3 -> 2.0 mm. What is left, per seed of about 670
+// visible tips: 18-23 have no local maximum above -1 within 10 mm even at the regressed depth
+// (13-17 of them within 60 mm of the palm centre); 8-11 are kept after suppression but rank
+// sixth or lower in frames with five candidates; 6-8 score below the trees' threshold; 0-4 lose
+// to a neighbour's suppression (a radius of 12 or 18 mm instead of 15 loses more). With the
+// candidates' depths perfect (lateral distance to the tip only) the same choice would find
+// 94.7-95.6 %.
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),
@@ -117,6 +121,17 @@ struct CandidateRanker {
   float Score(const RankerFeatures& x) const;
 };
 
+// Where the fingertip site lies behind the surface under a candidate, mm: boosted regression
+// trees on the ranker's features (squared loss). A constant offset (the tip's radius, about 8 mm)
+// fits an extended finger seen from the side; the tip of a finger curled toward the camera points
+// into the palm, and its site lies 10-20 mm behind the nail the camera sees.
+struct TipDepthRegressor {
+  std::vector<RankerTree> trees;           // empty: DetectorModel::tip_depth_offset_mm for all
+  float bias = 0;
+  bool empty() const { return trees.empty(); }
+  float Offset(const RankerFeatures& x) const;
+};
+
 struct RankerTrainingOptions {
   int rounds = 400;          // trees
   double learning_rate = 0.1;  // shrinkage, folded into the stored leaves
@@ -128,5 +143,9 @@ struct RankerTrainingOptions {
 // Deterministic. The returned ranker's threshold is 0 (probability 1/2); TrainDetector tunes it.
 CandidateRanker TrainCandidateRanker(const std::vector<RankerFeatures>& x, const std::vector<uint8_t>& y,
                                      const RankerTrainingOptions& options);
+// Trains the regression trees on candidates' features and their sites' depths behind the surface.
+// Deterministic.
+TipDepthRegressor TrainTipDepthRegressor(const std::vector<RankerFeatures>& x, const std::vector<float>& offset_mm,
+                                         const RankerTrainingOptions& options);
 
 }  // namespace handtrack

@@ -38,53 +38,86 @@ std::vector<double> ReadNumbers(const cv::FileNode& map, const char* key, const 
 constexpr int kNumbersPerTree = 10;
 
 // `n`: how many features the file's format version knows (version 3: those before the rays).
-int FeatureIndex(double v, int n, const std::string& where) {
+int FeatureIndex(double v, int n, const std::string& key, const std::string& where) {
   if (v != std::floor(v) || v < 0 || v >= static_cast<double>(n)) {
-    throw Error(where + ": ranker_nodes names a feature that does not exist (features are 0 to " +
+    throw Error(where + ": " + key + " names a feature that does not exist (features are 0 to " +
                 std::to_string(n - 1) + "); retrain with handtrack train-detector");
   }
   return static_cast<int>(v);
 }
 
-CandidateRanker ReadRanker(const cv::FileNode& root, int version, const std::string& where) {
-  CandidateRanker r;
-  const int features = version >= 4 ? kNumRankerFeatures : kRayOutward;
-  const int trees = yaml::ReadInt(root, "ranker_trees", where);
-  if (trees < 0) throw Error(where + ": ranker_trees must be >= 0");
-  if (trees == 0) return r;
-  r.bias = static_cast<float>(yaml::ReadDouble(root, "ranker_bias", where));
-  r.threshold = static_cast<float>(yaml::ReadDouble(root, "ranker_threshold", where));
-  const std::vector<double> v = ReadNumbers(root, "ranker_nodes", where);
+// `trees` trees from the field `<prefix>_nodes`, on the first `features` features.
+std::vector<RankerTree> ReadTrees(const cv::FileNode& root, const std::string& prefix, int trees, int features,
+                                  const std::string& where) {
+  const std::string key = prefix + "_nodes";
+  const std::vector<double> v = ReadNumbers(root, key.c_str(), where);
   if (v.size() != static_cast<size_t>(trees) * kNumbersPerTree) {
-    throw Error(where + ": ranker_nodes has " + std::to_string(v.size()) + " numbers, " + std::to_string(trees) +
+    throw Error(where + ": " + key + " has " + std::to_string(v.size()) + " numbers, " + std::to_string(trees) +
                 " trees need " + std::to_string(trees * kNumbersPerTree) + " (truncated file?)");
   }
+  std::vector<RankerTree> out;
   for (int t = 0; t < trees; ++t) {
     const double* n = &v[static_cast<size_t>(t) * kNumbersPerTree];
     RankerTree tree;
-    tree.feature = FeatureIndex(n[0], features, where);
+    tree.feature = FeatureIndex(n[0], features, key, where);
     tree.threshold = static_cast<float>(n[1]);
     for (int s = 0; s < 2; ++s) {
-      tree.child_feature[s] = FeatureIndex(n[2 + 2 * s], features, where);
+      tree.child_feature[s] = FeatureIndex(n[2 + 2 * s], features, key, where);
       tree.child_threshold[s] = static_cast<float>(n[3 + 2 * s]);
     }
     for (int l = 0; l < 4; ++l) tree.leaf[l] = static_cast<float>(n[6 + l]);
-    r.trees.push_back(tree);
+    out.push_back(tree);
   }
+  return out;
+}
+
+int ReadTreeCount(const cv::FileNode& root, const std::string& key, const std::string& where) {
+  const int trees = yaml::ReadInt(root, key.c_str(), where);
+  if (trees < 0) throw Error(where + ": " + key + " must be >= 0");
+  return trees;
+}
+
+CandidateRanker ReadRanker(const cv::FileNode& root, int version, const std::string& where) {
+  CandidateRanker r;
+  const int trees = ReadTreeCount(root, "ranker_trees", where);
+  if (trees == 0) return r;
+  r.bias = static_cast<float>(yaml::ReadDouble(root, "ranker_bias", where));
+  r.threshold = static_cast<float>(yaml::ReadDouble(root, "ranker_threshold", where));
+  r.trees = ReadTrees(root, "ranker", trees, version >= 4 ? kNumRankerFeatures : kRayOutward, where);
   return r;
+}
+
+TipDepthRegressor ReadTipDepth(const cv::FileNode& root, const std::string& where) {
+  TipDepthRegressor r;
+  const int trees = ReadTreeCount(root, "tip_depth_trees", where);
+  if (trees == 0) return r;
+  r.bias = static_cast<float>(yaml::ReadDouble(root, "tip_depth_bias", where));
+  r.trees = ReadTrees(root, "tip_depth", trees, kNumRankerFeatures, where);
+  return r;
+}
+
+void WriteTrees(const std::vector<RankerTree>& trees, const std::string& prefix, cv::FileStorage& fs) {
+  fs << prefix + "_nodes" << "[:";
+  for (const RankerTree& t : trees) {
+    fs << t.feature << static_cast<double>(t.threshold);
+    for (int s = 0; s < 2; ++s) fs << t.child_feature[s] << static_cast<double>(t.child_threshold[s]);
+    for (float l : t.leaf) fs << static_cast<double>(l);
+  }
+  fs << "]";
 }
 
 void WriteRanker(const CandidateRanker& r, cv::FileStorage& fs) {
   fs << "ranker_trees" << static_cast<int>(r.trees.size());
   if (r.empty()) return;
   fs << "ranker_bias" << static_cast<double>(r.bias) << "ranker_threshold" << static_cast<double>(r.threshold);
-  fs << "ranker_nodes" << "[:";
-  for (const RankerTree& t : r.trees) {
-    fs << t.feature << static_cast<double>(t.threshold);
-    for (int s = 0; s < 2; ++s) fs << t.child_feature[s] << static_cast<double>(t.child_threshold[s]);
-    for (float l : t.leaf) fs << static_cast<double>(l);
-  }
-  fs << "]";
+  WriteTrees(r.trees, "ranker", fs);
+}
+
+void WriteTipDepth(const TipDepthRegressor& r, cv::FileStorage& fs) {
+  fs << "tip_depth_trees" << static_cast<int>(r.trees.size());
+  if (r.empty()) return;
+  fs << "tip_depth_bias" << static_cast<double>(r.bias);
+  WriteTrees(r.trees, "tip_depth", fs);
 }
 
 }  // namespace
@@ -151,6 +184,8 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
     }
     m.rank_local_maxima = input == kRankerInputLocalMaxima;
   }
+  // Version 5 added the tip depth regressor; earlier files place every site at the constant offset.
+  if (version >= 5) m.tip_depth = ReadTipDepth(root, w);
   return m;
 }
 
@@ -181,6 +216,7 @@ void SaveDetectorModel(const DetectorModel& m, const std::string& path) {
   fs << "]";
   WriteRanker(m.ranker, fs);
   if (!m.ranker.empty()) fs << "ranker_input" << (m.rank_local_maxima ? kRankerInputLocalMaxima : kRankerInputSuppressed);
+  WriteTipDepth(m.tip_depth, fs);
   yaml::WriteFileAtomically(path, fs.releaseAndGetString());
 }
 

@@ -262,27 +262,54 @@ LinearSvm TrainLinearSvm(const std::vector<float>& x, const std::vector<int>& y,
 
 namespace {
 
-// The ranker's samples: every candidate (Detect's, per frame) within the palm filter's range
-// (ground-truth palm centre), labelled 1 when within 10 mm of a visible fingertip.
-void CollectRankerSamples(const std::vector<std::vector<FingertipCandidate>>& candidates,
-                          const std::vector<LabelledDepthFrame>& frames, const Camera& camera,
-                          double tip_depth_offset_mm, std::vector<RankerFeatures>* x, std::vector<uint8_t>* y) {
+// The second stage's samples: every candidate (Detect's, per frame) within the palm filter's range
+// (ground-truth palm centre), with its features, in the order and with the rank feature that
+// RankCandidates gives it.
+struct StageSamples {
+  std::vector<FingertipCandidate> candidates;
+  std::vector<RankerFeatures> x;
+  std::vector<const LabelledDepthFrame*> frame;
+};
+
+StageSamples CollectStageSamples(const std::vector<std::vector<FingertipCandidate>>& candidates,
+                                 const std::vector<LabelledDepthFrame>& frames, const Camera& camera,
+                                 double tip_depth_offset_mm) {
   const PalmDistanceOptions palm;
+  StageSamples s;
   for (size_t i = 0; i < frames.size(); ++i) {
     const LabelledDepthFrame& f = frames[i];
-    // RankCandidates orders them as the detector will, which gives each its rank feature.
     const std::vector<FingertipCandidate> ranked =
-        RankCandidates(CandidateRanker(), 0.0, candidates[i], f.depth_mm, f.hand_mask, camera, f.palm_centre, palm,
-                       -std::numeric_limits<float>::infinity());
+        RankCandidates(CandidateRanker(), TipDepthRegressor(), 0.0, candidates[i], f.depth_mm, f.hand_mask, camera,
+                       f.palm_centre, palm, -std::numeric_limits<float>::infinity());
     for (size_t k = 0; k < ranked.size(); ++k) {
-      const FingertipCandidate& c = ranked[k];
-      x->push_back(CandidateFeatures(f.depth_mm, f.hand_mask, camera, c, f.palm_centre, tip_depth_offset_mm,
-                                     static_cast<int>(k)));
-      bool tip = false;
-      for (int t = 0; t < 5; ++t) tip = tip || (f.visible[t] && (c.position_mm - f.tips[t]).norm() <= 10.0);
-      y->push_back(tip ? 1 : 0);
+      s.candidates.push_back(ranked[k]);
+      s.x.push_back(CandidateFeatures(f.depth_mm, f.hand_mask, camera, ranked[k], f.palm_centre, tip_depth_offset_mm,
+                                      static_cast<int>(k)));
+      s.frame.push_back(&f);
     }
   }
+  return s;
+}
+
+// The tip depth regressor (TipDepthRegressor) learns, from the candidates whose ray passes within
+// ray_mm of a visible fingertip, how far behind the surface under them that tip's site lies.
+TipDepthRegressor TrainTipDepthStage(const StageSamples& s, const Camera& camera, double tip_depth_offset_mm,
+                                     double ray_mm, const RankerTrainingOptions& options) {
+  std::vector<RankerFeatures> x;
+  std::vector<float> offset;
+  for (size_t i = 0; i < s.candidates.size(); ++i) {
+    const Eigen::Vector3d c = camera.ToCamera(s.candidates[i].position_mm);
+    const Eigen::Vector3d ray = c.normalized();
+    for (int t = 0; t < 5; ++t) {
+      const Eigen::Vector3d tip = camera.ToCamera(s.frame[i]->tips[t]);
+      if (!s.frame[i]->visible[t] || (tip - ray * ray.dot(tip)).norm() > ray_mm) continue;
+      const double surface = c.z() - tip_depth_offset_mm;
+      x.push_back(s.x[i]);
+      offset.push_back(static_cast<float>(std::clamp(tip.z() - surface, -10.0, 40.0)));
+      break;
+    }
+  }
+  return TrainTipDepthRegressor(x, offset, options);
 }
 
 std::vector<std::vector<FingertipCandidate>> DetectAll(FingertipDetector& detector,
@@ -306,13 +333,29 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
   FingertipDetector det(*m, options, Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames =
       RenderLabelledFrames(DefaultHandModel(), camera, o.seed + 6000, o.ranker_frames);
-  std::vector<RankerFeatures> x;
+  const StageSamples samples = CollectStageSamples(DetectAll(det, frames, camera), frames, camera,
+                                                   m->tip_depth_offset_mm);
+  m->tip_depth = o.tip_depth.rounds > 0 ? TrainTipDepthStage(samples, camera, m->tip_depth_offset_mm,
+                                                             o.tip_depth_ray_mm, o.tip_depth)
+                                        : TipDepthRegressor();
+  // The trees learn which candidates lie within 10 mm of a visible tip once placed at their
+  // regressed depth, as Select places them.
   std::vector<uint8_t> y;
-  CollectRankerSamples(DetectAll(det, frames, camera), frames, camera, m->tip_depth_offset_mm, &x, &y);
-  m->ranker = TrainCandidateRanker(x, y, o.ranker);
+  for (size_t i = 0; i < samples.candidates.size(); ++i) {
+    Eigen::Vector3d p = samples.candidates[i].position_mm;
+    if (!m->tip_depth.empty()) {
+      p = PlaceAtTipDepth(camera, samples.candidates[i], m->tip_depth_offset_mm, m->tip_depth.Offset(samples.x[i]));
+    }
+    const LabelledDepthFrame& f = *samples.frame[i];
+    bool tip = false;
+    for (int t = 0; t < 5; ++t) tip = tip || (f.visible[t] && (p - f.tips[t]).norm() <= 10.0);
+    y.push_back(tip ? 1 : 0);
+  }
+  m->ranker = TrainCandidateRanker(samples.x, y, o.ranker);
   m->rank_local_maxima = !m->ranker.empty();  // as a saved model without trees reads back
-  log("ranker: " + std::to_string(m->ranker.trees.size()) + " trees on " + std::to_string(x.size()) +
-      " candidates of " + std::to_string(frames.size()) + " frames");
+  log("ranker: " + std::to_string(m->ranker.trees.size()) + " trees on " + std::to_string(samples.x.size()) +
+      " candidates of " + std::to_string(frames.size()) + " frames; tip depth: " +
+      std::to_string(m->tip_depth.trees.size()) + " trees");
 
   const PalmDistanceOptions palm;
   const std::vector<std::vector<FingertipCandidate>> detected = DetectAll(det, val, camera);
@@ -321,7 +364,7 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
   for (size_t i = 0; i < val.size(); ++i) {
     // Suppression is greedy by score, so suppressing once and then dropping what is at or below
     // a threshold is the same as Select with that threshold.
-    ranked.push_back(SuppressNonMaxima(RankCandidates(m->ranker, m->tip_depth_offset_mm, detected[i],
+    ranked.push_back(SuppressNonMaxima(RankCandidates(m->ranker, m->tip_depth, m->tip_depth_offset_mm, detected[i],
                                                       val[i].depth_mm, val[i].hand_mask, camera,
                                                       val[i].palm_centre, palm,
                                                       -std::numeric_limits<float>::infinity()),

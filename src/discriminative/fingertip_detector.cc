@@ -217,9 +217,10 @@ std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipC
                                                           const Camera& camera,
                                                           const Eigen::Vector3d& palm_centre_mm,
                                                           const PalmDistanceOptions& palm) const {
-  if (!model_.ranker.empty()) {
+  if (!model_.ranker.empty() || !model_.tip_depth.empty()) {
     CheckInputs(depth_mm, hand_mask, camera);
-    candidates = RankCandidates(model_.ranker, model_.tip_depth_offset_mm, std::move(candidates), depth_mm,
+    candidates = RankCandidates(model_.ranker, model_.tip_depth, model_.tip_depth_offset_mm, std::move(candidates),
+                                depth_mm,
                                 hand_mask, camera, palm_centre_mm, palm, model_.ranker.threshold);
   }
   if (model_.rank_local_maxima) {
@@ -249,7 +250,8 @@ std::vector<FingertipCandidate> SuppressNonMaxima(std::vector<FingertipCandidate
   return kept;
 }
 
-std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, double tip_depth_offset_mm,
+std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, const TipDepthRegressor& tip_depth,
+                                               double tip_depth_offset_mm,
                                                std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
                                                const cv::Mat& hand_mask, const Camera& camera,
                                                const Eigen::Vector3d& palm_centre_mm,
@@ -262,9 +264,14 @@ std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, do
   for (FingertipCandidate& c : candidates) {
     const double d = (c.position_mm - palm_centre_mm).norm();
     if (d < palm.min_mm || d > palm.max_mm) continue;
-    c.score = ranker.empty() ? c.svm_score
-                             : ranker.Score(CandidateFeatures(depth_mm, hand_mask, camera, c, palm_centre_mm,
-                                                              tip_depth_offset_mm, static_cast<int>(out.size())));
+    if (ranker.empty() && tip_depth.empty()) {
+      c.score = c.svm_score;
+    } else {
+      const RankerFeatures f = CandidateFeatures(depth_mm, hand_mask, camera, c, palm_centre_mm, tip_depth_offset_mm,
+                                                 static_cast<int>(out.size()));
+      c.score = ranker.empty() ? c.svm_score : ranker.Score(f);
+      if (!tip_depth.empty()) c.position_mm = PlaceAtTipDepth(camera, c, tip_depth_offset_mm, tip_depth.Offset(f));
+    }
     out.push_back(c);
   }
   out.erase(std::remove_if(out.begin(), out.end(), [&](const FingertipCandidate& c) { return !(c.score > min_score); }),
@@ -272,6 +279,12 @@ std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, do
   std::stable_sort(out.begin(), out.end(),
                    [](const FingertipCandidate& a, const FingertipCandidate& b) { return a.score > b.score; });
   return out;
+}
+
+Eigen::Vector3d PlaceAtTipDepth(const Camera& camera, const FingertipCandidate& candidate,
+                                double placed_offset_mm, double offset_mm) {
+  const double surface = camera.ToCamera(candidate.position_mm).z() - placed_offset_mm;
+  return camera.Unproject(Eigen::Vector2d(candidate.pixel.x, candidate.pixel.y), surface + offset_mm);
 }
 
 std::vector<FingertipCandidate> SelectFingertips(std::vector<FingertipCandidate> candidates,

@@ -5,7 +5,9 @@
 // positions, then rejection of candidates too near or too far from the palm centre, at most five.
 // A second stage the paper does not have (candidate_ranker.h) re-scores the candidates when the
 // model carries one; the shipped model's re-scores the score maps' local maxima, and suppression
-// comes after it (Detect returns the maxima, Select re-scores, suppresses and picks).
+// comes after it (Detect returns the maxima, Select re-scores, suppresses and picks). Its
+// regression trees also say how deep behind the surface each candidate's site lies, which a
+// curled finger's tip needs (TipDepthRegressor).
 //
 //   FingertipDetector detector(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
 //   const Camera& camera = rig.cameras[rig.DepthCameraIndex()];
@@ -63,10 +65,14 @@ struct DetectorModel {
   std::vector<double> scale_factors = {0.84, 1.0, 1.19};  // pyramid levels around that scale
   double depth_range_mm = 50.0;            // PreprocessDepth: mm per 100 grey levels
   // Added to the surface depth under a candidate to reach the fingertip site (the end of the
-  // distal bone, inside the finger): measured on the training positives.
+  // distal bone, inside the finger): measured on the training positives. Detect places its
+  // candidates with it.
   double tip_depth_offset_mm = 0.0;
   // The second stage (candidate_ranker.h); empty: candidates are ranked by their SVM score.
   CandidateRanker ranker;
+  // Select's depth of each candidate's site behind the surface (candidate_ranker.h), in place of
+  // tip_depth_offset_mm; empty (format version 4 and earlier): the constant offset stays.
+  TipDepthRegressor tip_depth;
   // What the second stage re-scores. true: every local maximum of the SVM score maps above the
   // threshold (at most DetectorOptions::max_local_maxima), non-maximum suppression coming after
   // the re-scoring; false: the candidates left after suppression by SVM score (format version 3).
@@ -79,8 +85,9 @@ struct DetectorModel {
 // The on-disk format version SaveDetectorModel writes. LoadDetectorModel accepts it and every
 // earlier one: version 2 added signed_gradient (version 1 files are unsigned), version 3 the
 // second stage's trees (earlier files have none), version 4 the rays and polar depths among the
-// trees' features and ranker_input (version 3's trees re-score suppressed candidates).
-inline constexpr int kDetectorModelFormatVersion = 4;
+// trees' features and ranker_input (version 3's trees re-score suppressed candidates), version 5
+// the tip depth regressor's trees (earlier files keep the constant offset).
+inline constexpr int kDetectorModelFormatVersion = 5;
 
 // Reads a model file (YAML). Throws handtrack::Error naming the file: missing, not YAML or
 // truncated, an unknown format version, a window size other than 32x32 (the paper's), a wrong number
@@ -115,10 +122,11 @@ struct DetectorOptions {
 // too near or too far from the palm centre are rejected").
 struct PalmDistanceOptions {
   // A fingertip lies at least this far from the palm centre; nearer detections lie on the palm.
-  // In a fist the visible curled tips of the default hand model lie 26-32 mm from it, but the
-  // detector does not find those (no tip outline): 20 mm instead of 30 found 1 more of 2017
-  // held-out tips (140 frames each of seeds 2001, 4001 and 5001).
-  double min_mm = 30.0;
+  // In a fist the visible curled tips of the default hand model lie 26-32 mm from it. The second
+  // stage, trained with the same band, finds some of them and rejects the palm's own maxima: 20
+  // mm instead of 30 found 0.3-0.6 pp more held-out tips with 0.05 fewer false candidates per
+  // frame (140 frames each of seeds 2001, 4001 and 5001).
+  double min_mm = 20.0;
   // ...and at most this far: the extended middle finger's tip is 141 mm from the palm centre on
   // the default hand model (46 mm to the knuckle, then phalanges of 45, 28 and 22 mm) and a
   // detection lies up to ~10 mm beyond its tip; farther detections lie on the forearm or the
@@ -180,8 +188,9 @@ class FingertipDetector {
 
   // The detector's choice of fingertips among `candidates` (Detect's, on the same image): the
   // palm filter's distance range, then the model's second stage when it has one (every candidate
-  // re-scored, those at or below its threshold dropped, then non-maximum suppression by the new
-  // score when the candidates are local maxima), then SelectFingertips.
+  // re-scored and placed at its regressed tip depth, those at or below the threshold dropped,
+  // then non-maximum suppression by the new score when the candidates are local maxima), then
+  // SelectFingertips.
   std::vector<FingertipCandidate> Select(std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
                                          const cv::Mat& hand_mask, const Camera& camera,
                                          const Eigen::Vector3d& palm_centre_mm,
@@ -199,13 +208,20 @@ class FingertipDetector {
 
 // The candidates whose distance from the palm centre is in [palm.min_mm, palm.max_mm], each with
 // `ranker`'s score (computed from `depth_mm` and `hand_mask`, the image they were detected in;
-// an empty ranker keeps the SVM score), best first; those scoring at or below min_score are
-// dropped.
-std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, double tip_depth_offset_mm,
+// an empty ranker keeps the SVM score) and, when `tip_depth` is not empty, moved along its ray to
+// the regressed depth behind the surface (Detect placed it tip_depth_offset_mm behind), best
+// first; those scoring at or below min_score are dropped.
+std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, const TipDepthRegressor& tip_depth,
+                                               double tip_depth_offset_mm,
                                                std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
                                                const cv::Mat& hand_mask, const Camera& camera,
                                                const Eigen::Vector3d& palm_centre_mm,
                                                const PalmDistanceOptions& palm, float min_score);
+
+// `candidate`'s fingertip site offset_mm behind the surface under its pixel, the candidate being
+// placed placed_offset_mm behind it now.
+Eigen::Vector3d PlaceAtTipDepth(const Camera& camera, const FingertipCandidate& candidate,
+                                double placed_offset_mm, double offset_mm);
 
 // Greedy non-maximum suppression in 3D: keeps, best score first, each candidate farther than
 // radius_mm from every one kept before it, at most max_kept of them. Returns them best first.

@@ -804,10 +804,10 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
   fit_config.similarity.colour_clamp = false;
   JointFit fit(base, reader.rig(), fit_config, backgrounds, &frames, options);
   // The overall size is the fit's widest basin: a hand started at the wrong size settles with
-  // its fingers stretched or shrunk to make up for it. So start at a few sizes and go on from
-  // the best.
-  Eigen::VectorXd best;
-  double best_cost = std::numeric_limits<double>::infinity();
+  // its fingers stretched or shrunk to make up for it. So start at a few sizes, and take the best
+  // few (`finalists`) to the end: after a few steps the starts' costs do not yet tell the basins
+  // apart reliably.
+  std::vector<std::pair<double, Eigen::VectorXd>> started;
   for (double size : options.start_scales) {
     Eigen::VectorXd x = StartVector(frames, size, fit.size());
     // The hands settle rigidly, then the poses on the start shape, so that the shape does not
@@ -815,17 +815,24 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
     fit.Run(&x, options.pose_iterations, JointFit::Free::kGlobal);
     fit.Run(&x, options.pose_iterations, JointFit::Free::kPoses);
     const double cost = fit.Run(&x, options.start_iterations, JointFit::Free::kAll);
+    started.emplace_back(cost, std::move(x));
+  }
+  std::stable_sort(started.begin(), started.end(), [](const auto& a, const auto& b) { return a.first < b.first; });
+  started.resize(std::min(started.size(), static_cast<size_t>(std::max(1, options.finalists))));
+  Eigen::VectorXd x;
+  double best_cost = std::numeric_limits<double>::infinity();
+  for (auto& [start_cost, y] : started) {
+    fit.Run(&y, options.iterations, JointFit::Free::kAll);
+    fit.ReseedFingers(&y);
+    fit.Run(&y, options.pose_iterations, JointFit::Free::kPoses);
+    fit.Run(&y, options.iterations, JointFit::Free::kAll);
+    SweepPalmLength(fit, options, &y);
+    const double cost = fit.Run(&y, 0, JointFit::Free::kAll);
     if (cost < best_cost) {
       best_cost = cost;
-      best = x;
+      x = y;
     }
   }
-  Eigen::VectorXd x = best;
-  fit.Run(&x, options.iterations, JointFit::Free::kAll);
-  fit.ReseedFingers(&x);
-  fit.Run(&x, options.pose_iterations, JointFit::Free::kPoses);
-  fit.Run(&x, options.iterations, JointFit::Free::kAll);
-  SweepPalmLength(fit, options, &x);
 
   // A frame whose pose the fit could not find (a flipped or tangled start) pulls the shape with
   // it: frames that fit the depth much worse than the others are left out and the rest refitted.

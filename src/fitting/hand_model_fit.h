@@ -37,6 +37,13 @@ struct HandModelFitOptions {
   int pose_iterations = 8;
   int start_iterations = 12;
   int iterations = 20;
+  // How many of the best starts (by their cost after start_iterations) the fit takes to the end
+  // (the rest below, palm sweep included), keeping the one that explains the frames best. The
+  // cost after 12 steps does not rank the basins reliably: when the detector's tip depths changed
+  // the tracked starts, a 1.08 hand's fit (tests/fitting) went on from the best start to an
+  // overall scale of 1.008 (palm bone -6.7 %), with the best 2 or 3 to 1.013 (-6.2 %), and only
+  // with all five to 1.061 (-1.8 %), at twice the time.
+  int finalists = 5;
   // Then every finger's flexion is re-seeded on a grid, and these palm lengths (factors of the
   // fitted overall scale, the fingers' own lengths kept) are tried from the fitted poses; the
   // best goes on if it explains the frames better (hand_model_fit.cc, SweepPalmLength).

@@ -187,6 +187,61 @@ TEST(CandidateRanker, ScoreIsTheBiasPlusTheLeaves) {
   EXPECT_FLOAT_EQ(r.Score(x), 0.25f + 2 * 2);
 }
 
+// The tip depth regressor learns a site depth that depends on the candidate's neighbourhood
+// (here: 8 mm behind the surface far from the palm, 16 mm near it), deterministically.
+TEST(TipDepthRegressor, LearnsADepthThatDependsOnTheNeighbourhood) {
+  std::mt19937 rng(3);
+  std::uniform_real_distribution<float> distance(20, 160), noise(-1, 1);
+  auto sample = [&](RankerFeatures* x) {
+    for (float& v : *x) v = noise(rng);
+    (*x)[kPalmDistance] = distance(rng);
+    return ((*x)[kPalmDistance] > 60.0f ? 8.0f : 16.0f) + 0.5f * noise(rng);
+  };
+  std::vector<RankerFeatures> x(2000);
+  std::vector<float> y(x.size());
+  for (size_t i = 0; i < x.size(); ++i) y[i] = sample(&x[i]);
+  RankerTrainingOptions options;
+  options.rounds = 100;
+  const TipDepthRegressor a = TrainTipDepthRegressor(x, y, options), b = TrainTipDepthRegressor(x, y, options);
+  ASSERT_EQ(a.trees.size(), 100u);
+  EXPECT_EQ(a.bias, b.bias);
+  for (size_t t = 0; t < a.trees.size(); ++t) EXPECT_EQ(a.trees[t].leaf, b.trees[t].leaf);
+  EXPECT_EQ(a.trees[0].feature, kPalmDistance);
+  double abs_error = 0;
+  const int n = 1000;
+  for (int i = 0; i < n; ++i) {
+    RankerFeatures s;
+    const float truth = sample(&s);
+    abs_error += std::abs(a.Offset(s) - truth);
+  }
+  // The noise alone gives 0.25 mm.
+  EXPECT_LT(abs_error / n, 0.4);
+}
+
+// Select moves each candidate along its pixel's ray to the regressed depth behind the surface.
+TEST(FingertipDetectorSelect, PlacesCandidatesAtTheRegressedTipDepth) {
+  const Camera camera = TestCamera();
+  const FlatHand hand;
+  const Eigen::Vector3d palm_centre = camera.Unproject(Eigen::Vector2d(160, 160), 400.0);
+  // Detect placed it 8 mm behind the finger's surface at 400 mm, 135 mm from the palm centre.
+  const FingertipCandidate c = At(camera, 159.5, 60, 408);
+  DetectorModel model = DefaultDetectorModel();
+  model.tip_depth_offset_mm = 8.0;
+  model.ranker = CandidateRanker();
+  model.tip_depth.bias = 15.0f;
+  model.tip_depth.trees = {RankerTree{.feature = kPalmDistance, .threshold = 60, .child_feature = {kHand8, kHand8},
+                                      .child_threshold = {0.5f, 0.5f}, .leaf = {0, 0, 3, 3}}};  // beyond 60 mm: +3
+  const auto kept = FingertipDetector(model, DetectorOptions(), Backend::kCpu, nullptr)
+                        .Select({c}, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
+  ASSERT_EQ(kept.size(), 1u);
+  EXPECT_NEAR(kept[0].position_mm.z(), 418.0, 1e-9);
+  Eigen::Vector2d pixel;
+  ASSERT_TRUE(camera.Project(kept[0].position_mm, &pixel));
+  EXPECT_NEAR(pixel.x(), 159.5, 1e-9);
+  EXPECT_NEAR(pixel.y(), 60.0, 1e-9);
+  EXPECT_FLOAT_EQ(kept[0].score, c.svm_score);  // no ranker: the SVM score still ranks
+}
+
 // With trees in the model, Select keeps what they score above their threshold, best first, within
 // the palm filter's range; without, the SVM score ranks.
 TEST(FingertipDetectorSelect, TheTreesDecideWhatIsKept) {
@@ -200,6 +255,7 @@ TEST(FingertipDetectorSelect, TheTreesDecideWhatIsKept) {
       At(camera, 160, 165, 408, 1.5f)};   // 7 mm from the palm centre: the palm filter drops it
   DetectorModel model = DefaultDetectorModel();
   model.ranker = CandidateRanker();
+  model.tip_depth = TipDepthRegressor();  // the candidates stay where they are
   FingertipDetector svm_only(model, DetectorOptions(), Backend::kCpu, nullptr);
   const auto by_svm = svm_only.Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
   ASSERT_EQ(by_svm.size(), 3u);
@@ -239,6 +295,7 @@ TEST(FingertipDetectorSelect, LocalMaximaAreSuppressedByTheTreesScore) {
   model.ranker.bias = 0;
   model.ranker.threshold = 0;
   model.rank_local_maxima = true;
+  model.tip_depth = TipDepthRegressor();
   const auto kept = FingertipDetector(model, DetectorOptions(), Backend::kCpu, nullptr)
                         .Select(candidates, hand.depth, hand.mask, camera, palm_centre, PalmDistanceOptions());
   ASSERT_EQ(kept.size(), 1u);

@@ -74,6 +74,14 @@ TEST(DetectorModel, DefaultLoadsAndSaveRoundTrips) {
   }
   EXPECT_TRUE(m.rank_local_maxima);
   EXPECT_EQ(r.rank_local_maxima, m.rank_local_maxima);
+  ASSERT_FALSE(m.tip_depth.empty());
+  ASSERT_EQ(r.tip_depth.trees.size(), m.tip_depth.trees.size());
+  EXPECT_EQ(r.tip_depth.bias, m.tip_depth.bias);
+  for (size_t t = 0; t < m.tip_depth.trees.size(); ++t) {
+    EXPECT_EQ(r.tip_depth.trees[t].feature, m.tip_depth.trees[t].feature);
+    EXPECT_EQ(r.tip_depth.trees[t].child_threshold, m.tip_depth.trees[t].child_threshold);
+    EXPECT_EQ(r.tip_depth.trees[t].leaf, m.tip_depth.trees[t].leaf);
+  }
   EXPECT_EQ(r.source, path);
 }
 
@@ -134,7 +142,7 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
     return at == std::string::npos ? t : t.substr(0, at);
   };
   ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
-  const std::string v2 = without_ranker(Replaced(text, "format_version: 4", "format_version: 2"));
+  const std::string v2 = without_ranker(Replaced(text, "format_version: 5", "format_version: 2"));
   const DetectorModel two = ParseDetectorModel(v2, "v2.yaml");
   EXPECT_TRUE(two.hog.signed_gradient);
   EXPECT_TRUE(two.ranker.empty());
@@ -145,14 +153,14 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
   EXPECT_FALSE(one.hog.signed_gradient);
   EXPECT_TRUE(one.ranker.empty());
   EXPECT_EQ(one.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v5 = ErrorOf([&] { ParseDetectorModel(Replaced(text, "format_version: 4", "format_version: 5"), "v5.yaml"); });
-  EXPECT_NE(v5.find("v5.yaml: format_version 5 is not supported"), std::string::npos) << v5;
-  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1\n", ""), "v4.yaml"); });
-  EXPECT_NE(no_sign.find("v4.yaml"), std::string::npos) << no_sign;
+  const std::string v6 = ErrorOf([&] { ParseDetectorModel(Replaced(text, "format_version: 5", "format_version: 6"), "v6.yaml"); });
+  EXPECT_NE(v6.find("v6.yaml: format_version 6 is not supported"), std::string::npos) << v6;
+  const std::string no_sign = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1\n", ""), "v5.yaml"); });
+  EXPECT_NE(no_sign.find("v5.yaml"), std::string::npos) << no_sign;
   EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
   const std::string bad = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
   EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
-  // A version 3 or 4 file must say whether it has a second stage.
+  // A version 3, 4 or 5 file must say whether it has a second stage.
   const std::string no_ranker = ErrorOf([&] { ParseDetectorModel(without_ranker(text), "r.yaml"); });
   EXPECT_NE(no_ranker.find("r.yaml: missing field 'ranker_trees'"), std::string::npos) << no_ranker;
 }
@@ -167,7 +175,7 @@ TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {
   const std::string path = TempPath("v3.yaml").string();
   SaveDetectorModel(m, path);
   const std::string v4 = yaml::ReadFileText(path);
-  const std::string v3 = Replaced(Replaced(v4, "format_version: 4", "format_version: 3"), "ranker_input: local_maxima\n", "");
+  const std::string v3 = Replaced(Replaced(v4, "format_version: 5", "format_version: 3"), "ranker_input: local_maxima\n", "");
   const DetectorModel three = ParseDetectorModel(v3, "v3.yaml");
   ASSERT_EQ(three.ranker.trees.size(), 1u);
   EXPECT_EQ(three.ranker.trees[0].child_feature[1], kRelief);
@@ -183,6 +191,26 @@ TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {
   EXPECT_NE(input.find("in.yaml: ranker_input must be 'local_maxima' or 'suppressed'"), std::string::npos) << input;
   const std::string missing = ErrorOf([&] { ParseDetectorModel(Replaced(v4, "ranker_input: local_maxima\n", ""), "no.yaml"); });
   EXPECT_NE(missing.find("no.yaml: ranker_input must be"), std::string::npos) << missing;
+}
+
+// Version 5 added the tip depth regressor: a version 4 file places every site at the constant
+// offset, and a version 5 file must say whether it has one.
+TEST(DetectorModel, Version4FilesKeepTheConstantTipDepth) {
+  const std::string path = TempPath("v4.yaml").string();
+  SaveDetectorModel(DefaultDetectorModel(), path);
+  const std::string v5 = yaml::ReadFileText(path);
+  const size_t at = v5.find("tip_depth_trees:");
+  ASSERT_NE(at, std::string::npos);
+  const std::string v4 = Replaced(v5.substr(0, at), "format_version: 5", "format_version: 4");
+  const DetectorModel four = ParseDetectorModel(v4, "v4.yaml");
+  EXPECT_TRUE(four.tip_depth.empty());
+  EXPECT_EQ(four.ranker.trees.size(), DefaultDetectorModel().ranker.trees.size());
+  const std::string missing = ErrorOf([&] { ParseDetectorModel(v5.substr(0, at), "no.yaml"); });
+  EXPECT_NE(missing.find("no.yaml: missing field 'tip_depth_trees'"), std::string::npos) << missing;
+  const std::string count = "tip_depth_trees: " + std::to_string(DefaultDetectorModel().tip_depth.trees.size());
+  const std::string more = ErrorOf([&] { ParseDetectorModel(Replaced(v5, count, count + "1"), "more.yaml"); });
+  EXPECT_NE(more.find("more.yaml: tip_depth_nodes has "), std::string::npos) << more;
+  EXPECT_EQ(more.find('\n'), std::string::npos) << more;
 }
 
 // The second stage's trees: a tree count that the numbers do not match, or a split on a feature
@@ -244,11 +272,11 @@ FingertipCandidate At(double x, double y, double z, float score) {
 
 TEST(SelectFingertips, RejectsTooNearAndTooFarAndKeepsTheFiveBest) {
   const Eigen::Vector3d palm(0, 0, 400);
-  PalmDistanceOptions o;  // [30, 160] mm
+  PalmDistanceOptions o;  // [20, 160] mm
   std::vector<FingertipCandidate> c = {
       At(0, 0, 410, 9.f),     // 10 mm: on the palm
       At(0, -200, 400, 8.f),  // 200 mm: the background
-      At(0, -29.9, 400, 7.f), // just too near
+      At(0, -19.9, 400, 7.f), // just too near
       At(0, -160.1, 400, 7.f),// just too far
   };
   for (int k = 0; k < 7; ++k) c.push_back(At(k * 5.0, -80, 400, static_cast<float>(k)));
@@ -328,15 +356,14 @@ TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.917 of 676 visible fingertips within 10 mm, mean error 2.23 mm, 0.57 false candidates per
-// frame after the palm filter (ground-truth palm centre). Version 3's second stage (13 features,
-// on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. Before the synthetic pinch's
-// tips touched instead of coinciding, the SVM alone gave 0.822, 2.28 mm and 0.98 (the model
-// before, 8x8 cells and 9 unsigned bins: 0.726, 2.92 mm and 1.44). The bounds are the
-// measurements rounded against us; the method's recall target (>= 95 %) is not reached: 5.2 %
-// of the visible tips have no SVM local maximum within 10 mm in the palm filter's range, 29 of
-// those 35 tips of fingers curled within 60 mm of the palm centre (their tips lie on the palm,
-// and fingers pointing at the camera show no tip outline).
+// 0.935 of 676 visible fingertips within 10 mm, mean error 1.96 mm, 0.44 false candidates per
+// frame after the palm filter (ground-truth palm centre). Without the tip depth regressor and
+// with the palm filter from 30 mm (the model before): 0.917, 2.23 mm and 0.57. Version 3's second
+// stage (13 features, on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. The bounds
+// are the measurements rounded against us; the method's recall target (>= 95 %) is not reached:
+// 23 of the 676 tips have no SVM local maximum within 10 mm even at the regressed depth, 16 of
+// them of fingers curled within 60 mm of the palm centre, and 11 rank sixth or lower among the
+// candidates of their frame (candidate_ranker.h).
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -344,9 +371,9 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.91);
-  EXPECT_LE(q.FalsePerFrame(), 0.60);
-  EXPECT_LE(q.mean_error_mm, 2.25);
+  EXPECT_GE(q.Recall(), 0.93);
+  EXPECT_LE(q.FalsePerFrame(), 0.50);
+  EXPECT_LE(q.mean_error_mm, 2.0);
 }
 
 class VulkanFingertipTest : public testing::VulkanTest {};
@@ -410,9 +437,9 @@ TEST(FingertipDetector, RealKinectFrame) {
     found += best <= 15.0 ? 1 : 0;
   }
   std::printf("NYU: %d of 5 fingertips within 15 mm (%zu candidates after the palm filter)\n", found, tips.size());
-  // Measured: all five within 4.6-8.8 mm (version 3's second stage: 3.6-9.0 mm). With the SVM
-  // score alone the ring tip's window ranked sixth, below a false candidate on the palm, and 4 of
-  // 5 were found.
+  // Measured: all five within 5.0-8.5 mm (before the tip depth regressor 4.6-8.8 mm, version 3's
+  // second stage 3.6-9.0 mm). With the SVM score alone the ring tip's window ranked sixth, below
+  // a false candidate on the palm, and 4 of 5 were found.
   EXPECT_EQ(found, 5);
 }
 
