@@ -17,21 +17,24 @@
 // within 10 mm / false candidates per frame:
 //   the same SVM alone, its threshold tuned for it          0.827/0.822/0.836, 0.83/0.98/0.95
 //   13 neighbourhood features on its 20 suppressed candidates 0.861/0.864/0.882, 0.54/0.69/0.72
-//   + rays and polar depths, on local maxima (these trees)    0.913/0.904/0.911, 0.47/0.60/0.60
+//   + rays and polar depths, on local maxima (400 trees)      0.913/0.904/0.911, 0.47/0.60/0.60
 // (The SVM is the same in all three.) Those frames still had the synthetic pinch's thumb tip
 // inside the finger's, two visible tips that one candidate could match; since the tips touch
 // instead (synth/motions.h), the second and third rows are 0.869/0.873/0.893, 0.52/0.67/0.69
 // and 0.926/0.917/0.925, 0.44/0.54/0.55, and the model retrained on such frames
 // 0.931/0.917/0.925, 0.46/0.57/0.62. Then two changes for the tips of curled fingers:
 //   the palm filter's band from 20 mm instead of 30 (retrained) 0.935/0.922/0.931, 0.41/0.52/0.54
-//   + the tip depth regressor (TipDepthRegressor; shipped)     0.944/0.935/0.941, 0.35/0.44/0.50
-// and the mean error of the found tips went 2.2-2.3 -> 2.0 mm. What is left, per seed of about 670
-// visible tips: 18-23 have no local maximum above -1 within 10 mm even at the regressed depth
-// (13-17 of them within 60 mm of the palm centre); 8-11 are kept after suppression but rank
-// sixth or lower in frames with five candidates; 6-8 score below the trees' threshold; 0-4 lose
-// to a neighbour's suppression (a radius of 12 or 18 mm instead of 15 loses more). With the
-// candidates' depths perfect (lateral distance to the tip only) the same choice would find
-// 94.7-95.6 %.
+//   + the tip depth regressor (TipDepthRegressor)              0.944/0.935/0.941, 0.35/0.44/0.50
+//   + 1600 trees instead of 400 (shipped)                      0.951/0.945/0.952, 0.36/0.40/0.41
+// and the mean error of the found tips went 2.2-2.3 -> 2.0-2.1 mm. What is left, per seed of about
+// 670 visible tips: 19-23 have no local maximum above -1 within 10 mm even at the regressed depth
+// (13-17 of them within 60 mm of the palm centre); 4-8 are kept after suppression but rank sixth
+// or lower, mostly behind a second candidate 20-30 mm down a finger whose tip was found; 3-5
+// score below the trees' threshold; 1-3 lose to a neighbour's suppression (a radius of 12 or 18
+// mm instead of 15 lost more with 400 trees, and so did dropping a candidate that lies toward the
+// palm from a better one). With the candidates' depths perfect (lateral distance to the tip
+// only) the same choice would find 95.9-96.8 %. Features computed again at the regressed
+// position, with the regressed depth among them, did not help (within -0.6 to 0 pp).
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),
@@ -133,7 +136,10 @@ struct TipDepthRegressor {
 };
 
 struct RankerTrainingOptions {
-  int rounds = 400;          // trees
+  // Trees. For the detector's second stage (840 frames' local maxima, learning rate 0.1), held-out
+  // recall on seeds 2001/4001/5001 with 400 trees 0.944/0.935/0.941, 800 0.951/0.942/0.947, 1600
+  // 0.951/0.945/0.952; 3200 at rate 0.2 overfits (0.945/0.942/0.956).
+  int rounds = 1600;
   double learning_rate = 0.1;  // shrinkage, folded into the stored leaves
   double l2 = 1.0;           // Newton leaf regularisation (added to the hessian sum)
   int cuts = 24;             // candidate thresholds per feature: its quantiles

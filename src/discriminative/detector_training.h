@@ -85,15 +85,18 @@ struct DetectorTrainingOptions {
   // the SVM does not confidently reject goes to the trees. (-0.5 instead: 0.7-1.2 pp less recall
   // on held-out frames with version 3's trees; -2 with these: the same recall within 0.5 pp from
   // 2.5 times the candidates; -1.5 with the tip depth regressor: 0.2-0.9 pp less.) 420 frames
-  // and 200 trees instead of 840 and 400: 0.3-1.4 pp less
-  // recall; 1680 frames: the same within 0.2 pp.
+  // and 200 trees instead of 840 and 400: 0.3-1.4 pp less recall; 1680 frames: the same within
+  // 0.2 pp with 400 trees, and with 1600 0.948/0.942/0.950 on seeds 2001/4001/5001 (840 frames:
+  // 0.951/0.945/0.952) but 0.19-0.26 false candidates per frame instead of 0.36-0.41.
   int ranker_frames = 840;
   float ranker_svm_threshold = -1.0f;
   RankerTrainingOptions ranker;
   // The tip depth regressor (candidate_ranker.h), trained on the same frames' local maxima whose
   // ray passes within tip_depth_ray_mm of a visible fingertip, before the trees above, which then
   // learn from the regressed positions; tip_depth.rounds = 0: none (the constant offset). 12 mm
-  // instead of 8 or 1680 frames instead of 840 moved held-out recall by at most 0.5 pp.
+  // instead of 8 or 1680 frames instead of 840 moved held-out recall by at most 0.5 pp (with 400
+  // ranker trees); 800 trees instead of 200, or 400 and 12 mm, by at most 0.6 pp either way, the
+  // latter with a mean error of 2.2 mm instead of 2.0 (with 1600 ranker trees).
   double tip_depth_ray_mm = 8.0;
   RankerTrainingOptions tip_depth{.rounds = 200};
   // The trees' threshold: the one with the best recall on the validation frames among those that

@@ -356,14 +356,15 @@ TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.935 of 676 visible fingertips within 10 mm, mean error 1.96 mm, 0.44 false candidates per
-// frame after the palm filter (ground-truth palm centre). Without the tip depth regressor and
-// with the palm filter from 30 mm (the model before): 0.917, 2.23 mm and 0.57. Version 3's second
-// stage (13 features, on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. The bounds
-// are the measurements rounded against us; the method's recall target (>= 95 %) is not reached:
-// 23 of the 676 tips have no SVM local maximum within 10 mm even at the regressed depth, 16 of
-// them of fingers curled within 60 mm of the palm centre, and 11 rank sixth or lower among the
-// candidates of their frame (candidate_ranker.h).
+// 0.945 of 676 visible fingertips within 10 mm, mean error 1.99 mm, 0.40 false candidates per
+// frame after the palm filter (ground-truth palm centre). Without the tip depth regressor, with
+// 400 trees and with the palm filter from 30 mm (the model before): 0.917, 2.23 mm and 0.57.
+// Version 3's second stage (13 features, on the SVM's 20 suppressed candidates): 0.873, 2.34 mm
+// and 0.67. The bounds are the measurements rounded against us; the method's recall target
+// (>= 95 %) is not reached on this seed (on seeds 2001 and 5001: 0.951 and 0.952): 23 of the 676
+// tips have no SVM local maximum within 10 mm even at the regressed depth, 16 of them of fingers
+// curled within 60 mm of the palm centre, and 8 rank sixth or lower among the candidates of
+// their frame (candidate_ranker.h).
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -371,8 +372,8 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.93);
-  EXPECT_LE(q.FalsePerFrame(), 0.50);
+  EXPECT_GE(q.Recall(), 0.94);
+  EXPECT_LE(q.FalsePerFrame(), 0.45);
   EXPECT_LE(q.mean_error_mm, 2.0);
 }
 
