@@ -220,8 +220,7 @@ std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipC
   if (!model_.ranker.empty() || !model_.tip_depth.empty()) {
     CheckInputs(depth_mm, hand_mask, camera);
     candidates = RankCandidates(model_.ranker, model_.tip_depth, model_.tip_depth_offset_mm, std::move(candidates),
-                                depth_mm,
-                                hand_mask, camera, palm_centre_mm, palm, model_.ranker.threshold);
+                                depth_mm, hand_mask, camera, palm_centre_mm, palm, model_.ranker.threshold);
   }
   if (model_.rank_local_maxima) {
     candidates = SuppressNonMaxima(std::move(candidates), options_.nms_radius_mm,
