@@ -171,18 +171,20 @@ float RankerTree::Evaluate(const RankerFeatures& x) const {
   return leaf[2 * side + below];
 }
 
-float CandidateRanker::Score(const RankerFeatures& x) const {
-  // Summed in tree order, so the CPU score is the same on every run.
+namespace {
+
+// The bias plus every tree's leaf, summed in tree order, so the result is the same on every run.
+float SumOfTrees(float bias, const std::vector<RankerTree>& trees, const RankerFeatures& x) {
   float s = bias;
   for (const RankerTree& t : trees) s += t.Evaluate(x);
   return s;
 }
 
-float TipDepthRegressor::Offset(const RankerFeatures& x) const {
-  float s = bias;
-  for (const RankerTree& t : trees) s += t.Evaluate(x);
-  return s;
-}
+}  // namespace
+
+float CandidateRanker::Score(const RankerFeatures& x) const { return SumOfTrees(bias, trees, x); }
+
+float TipDepthRegressor::Offset(const RankerFeatures& x) const { return SumOfTrees(bias, trees, x); }
 
 namespace {
 

@@ -736,8 +736,9 @@ namespace {
 // beats the fit. Measured on a 1.08 hand (150-frame calibration, seed 2, starts from the earlier
 // 8x8-cell detector): from an overall scale of 1.026 (cost 3920) the factor 0.9 reached 1.053
 // (cost 3212).
-void SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, Eigen::VectorXd* x) {
-  double best_cost = fit.Run(x, 0, JointFit::Free::kAll);
+// `cost` is the cost at *x; returns the cost where *x ends.
+double SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, double cost, Eigen::VectorXd* x) {
+  double best_cost = cost;
   Eigen::VectorXd best;
   for (double factor : options.palm_sweep) {
     Eigen::VectorXd y = *x;
@@ -745,15 +746,15 @@ void SweepPalmLength(JointFit& fit, const HandModelFitOptions& options, Eigen::V
     for (int f = 0; f < kNumFingers; ++f) y[2 + f] /= factor;
     y = fit.Projected(y);
     fit.Run(&y, options.pose_iterations, JointFit::Free::kPoses);
-    const double cost = fit.Run(&y, options.start_iterations, JointFit::Free::kAll);
-    if (cost < best_cost) {
-      best_cost = cost;
+    const double swept = fit.Run(&y, options.start_iterations, JointFit::Free::kAll);
+    if (swept < best_cost) {
+      best_cost = swept;
       best = y;
     }
   }
-  if (best.size() == 0) return;  // no other palm length explained the frames better
+  if (best.size() == 0) return cost;  // no other palm length explained the frames better
   *x = best;
-  fit.Run(x, options.iterations, JointFit::Free::kAll);
+  return fit.Run(x, options.iterations, JointFit::Free::kAll);
 }
 
 }  // namespace
@@ -821,13 +822,13 @@ HandModelFitResult FitHandModel(const DatasetReader& reader, const std::vector<i
   started.resize(std::min(started.size(), static_cast<size_t>(std::max(1, options.finalists))));
   Eigen::VectorXd x;
   double best_cost = std::numeric_limits<double>::infinity();
-  for (auto& [start_cost, y] : started) {
+  for (auto& start : started) {
+    Eigen::VectorXd& y = start.second;
     fit.Run(&y, options.iterations, JointFit::Free::kAll);
     fit.ReseedFingers(&y);
     fit.Run(&y, options.pose_iterations, JointFit::Free::kPoses);
-    fit.Run(&y, options.iterations, JointFit::Free::kAll);
-    SweepPalmLength(fit, options, &y);
-    const double cost = fit.Run(&y, 0, JointFit::Free::kAll);
+    const double cost =
+        SweepPalmLength(fit, options, fit.Run(&y, options.iterations, JointFit::Free::kAll), &y);
     if (cost < best_cost) {
       best_cost = cost;
       x = y;

@@ -7,6 +7,8 @@
 
 #include <cmath>
 #include <random>
+#include <utility>
+#include <vector>
 
 #include "discriminative/fingertip_detector.h"
 
@@ -29,6 +31,15 @@ struct FlatHand {
     }
   }
 };
+
+// n training samples: `draw` fills a sample's features and returns its target.
+template <typename Target, typename Draw>
+std::pair<std::vector<RankerFeatures>, std::vector<Target>> Samples(size_t n, Draw draw) {
+  std::vector<RankerFeatures> x(n);
+  std::vector<Target> y(n);
+  for (size_t i = 0; i < n; ++i) y[i] = draw(&x[i]);
+  return {x, y};
+}
 
 FingertipCandidate At(const Camera& camera, double u, double v, double z_mm, float svm_score = 0.5f) {
   FingertipCandidate c;
@@ -147,9 +158,7 @@ TEST(CandidateRanker, LearnsATwoFeatureRuleDeterministically) {
     (*x)[kPalmDistance] = distance(rng);
     return static_cast<uint8_t>((*x)[kHand14] < 0.5f && (*x)[kPalmDistance] > 70.0f);
   };
-  std::vector<RankerFeatures> x(3000);
-  std::vector<uint8_t> y(x.size());
-  for (size_t i = 0; i < x.size(); ++i) y[i] = sample(&x[i]);
+  const auto [x, y] = Samples<uint8_t>(3000, sample);
   RankerTrainingOptions options;
   options.rounds = 60;
   const CandidateRanker a = TrainCandidateRanker(x, y, options), b = TrainCandidateRanker(x, y, options);
@@ -197,9 +206,7 @@ TEST(TipDepthRegressor, LearnsADepthThatDependsOnTheNeighbourhood) {
     (*x)[kPalmDistance] = distance(rng);
     return ((*x)[kPalmDistance] > 60.0f ? 8.0f : 16.0f) + 0.5f * noise(rng);
   };
-  std::vector<RankerFeatures> x(2000);
-  std::vector<float> y(x.size());
-  for (size_t i = 0; i < x.size(); ++i) y[i] = sample(&x[i]);
+  const auto [x, y] = Samples<float>(2000, sample);
   RankerTrainingOptions options;
   options.rounds = 100;
   const TipDepthRegressor a = TrainTipDepthRegressor(x, y, options), b = TrainTipDepthRegressor(x, y, options);
