@@ -18,8 +18,9 @@ namespace handtrack {
 namespace {
 
 // 8-bit test images with what a preprocessed depth image has: flat regions, smooth slopes, sharp
-// silhouettes (ellipses, rectangles at random angles) and noise.
-cv::Mat RandomImage(int w, int h, std::mt19937& rng) {
+// silhouettes (ellipses, rectangles at random angles) and noise; without noise (`far_plane`), the
+// background is the exact far plane (255) around the shapes, whose blocks have no gradient.
+cv::Mat RandomImage(int w, int h, std::mt19937& rng, bool far_plane = false) {
   std::uniform_real_distribution<double> u(0.0, 1.0);
   cv::Mat img(h, w, CV_8UC1, cv::Scalar(255));
   for (int k = 0; k < 6; ++k) {
@@ -27,9 +28,11 @@ cv::Mat RandomImage(int w, int h, std::mt19937& rng) {
     const cv::Size axes(2 + static_cast<int>(u(rng) * w / 3), 2 + static_cast<int>(u(rng) * h / 3));
     cv::ellipse(img, c, axes, u(rng) * 180, 0, 360, cv::Scalar(static_cast<int>(u(rng) * 200)), cv::FILLED);
   }
-  cv::Mat noise(h, w, CV_8UC1);
-  cv::randu(noise, 0, 12);
-  img -= noise;
+  if (!far_plane) {
+    cv::Mat noise(h, w, CV_8UC1);
+    cv::randu(noise, 0, 12);
+    img -= noise;
+  }
   cv::GaussianBlur(img, img, cv::Size(3, 3), 0.7);
   return img;
 }
@@ -84,14 +87,18 @@ void ExpectFeaturesEqualOpenCv(const HogParams& p) {
   auto scorer = MakeCpuHogScorer(p);
   std::mt19937 rng(5);
   double worst = 0, energy = 0;
-  int windows = 0;
+  int windows = 0, zero_blocks = 0;
   for (const cv::Size size : {cv::Size(32, 32), cv::Size(57, 41), cv::Size(96, 80), cv::Size(160, 120)}) {
     if (size.width < p.window_size || size.height < p.window_size) continue;
-    for (int rep = 0; rep < 3; ++rep) {
-      const cv::Mat img = RandomImage(size.width, size.height, rng);
+    for (int rep = 0; rep < 4; ++rep) {
+      const cv::Mat img = RandomImage(size.width, size.height, rng, /*far_plane=*/rep == 3);
       std::vector<HogLevelResult> out;
       LinearSvm svm = RandomSvm(p, rng);
       scorer->Score({ToFloat(img)}, svm, &out);
+      for (size_t b = 0; b < out[0].blocks.size(); b += p.BlockLength()) {
+        zero_blocks += std::all_of(out[0].blocks.begin() + b, out[0].blocks.begin() + b + p.BlockLength(),
+                                   [](float v) { return v == 0.f; });
+      }
       const cv::Mat& scores = out[0].scores;
       std::vector<cv::Point> locations;
       for (int y = 0; y < scores.rows; ++y)
@@ -113,6 +120,7 @@ void ExpectFeaturesEqualOpenCv(const HogParams& p) {
   std::printf("peer check: max |ours - cv::HOGDescriptor| = %.3g over %d windows\n", worst, windows);
   EXPECT_LE(worst, 1e-4) << "over " << windows << " windows";
   EXPECT_GT(energy / windows, 1.0);  // the windows have real structure (each block has norm ~1)
+  EXPECT_GT(zero_blocks, 0);         // and some lie on the far plane, without a gradient
 }
 
 TEST(HogPeerCheck, FeaturesEqualOpenCvHogDescriptor) {
@@ -249,7 +257,10 @@ void CompareCpuAndGpu(gpu::Context& ctx, const HogParams& p, int repeats) {
   for (int rep = 0; rep < repeats; ++rep) {
     for (const auto& sizes : pyramids) {
       std::vector<cv::Mat> levels;
-      for (const cv::Size& s : sizes) levels.push_back(ToFloat(RandomImage(s.width, s.height, rng)));
+      // Every second level on the exact far plane: blocks the CPU skips, the shaders do not.
+      for (const cv::Size& s : sizes) {
+        levels.push_back(ToFloat(RandomImage(s.width, s.height, rng, /*far_plane=*/levels.size() % 2 == 1)));
+      }
       const LinearSvm svm = RandomSvm(p, rng);
       std::vector<HogLevelResult> a, b;
       cpu->Score(levels, svm, &a);
