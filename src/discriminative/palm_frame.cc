@@ -3,6 +3,7 @@
 #include <algorithm>
 #include <cmath>
 #include <random>
+#include <vector>
 
 #include <Eigen/Eigenvalues>
 #include <opencv2/imgproc.hpp>
@@ -134,9 +135,13 @@ cv::Mat FingerPixels(const cv::Mat& mask, const cv::Mat& opened, double min_area
   cv::Mat removed = mask & ~opened;
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(removed, labels, stats, centroids, 8, CV_32S);
-  cv::Mat fingers(mask.size(), CV_8UC1, cv::Scalar(0));
-  for (int i = 1; i < n; ++i) {
-    if (stats.at<int>(i, cv::CC_STAT_AREA) >= min_area) fingers.setTo(255, labels == i);
+  std::vector<uint8_t> finger(static_cast<size_t>(n), 0);  // label 0 (not removed) stays 0
+  for (int i = 1; i < n; ++i) finger[i] = stats.at<int>(i, cv::CC_STAT_AREA) >= min_area ? 255 : 0;
+  cv::Mat fingers(mask.size(), CV_8UC1);
+  for (int y = 0; y < labels.rows; ++y) {
+    const int* l = labels.ptr<int>(y);
+    uint8_t* f = fingers.ptr<uint8_t>(y);
+    for (int x = 0; x < labels.cols; ++x) f[x] = finger[l[x]];
   }
   return fingers;
 }
