@@ -186,6 +186,16 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
   }
   // Version 5 added the tip depth regressor; earlier files place every site at the constant offset.
   if (version >= 5) m.tip_depth = ReadTipDepth(root, w);
+  // Version 6 added the threshold near the palm; earlier files have one threshold.
+  m.near_palm_threshold = m.threshold;
+  if (version >= 6) {
+    m.near_palm_mm = yaml::ReadDouble(root, "near_palm_mm", w);
+    m.near_palm_threshold = static_cast<float>(yaml::ReadDouble(root, "near_palm_threshold", w));
+    if (!(m.near_palm_mm >= 0)) throw Error(w + ": near_palm_mm must be >= 0");
+    if (m.near_palm_mm > 0 && m.near_palm_threshold > m.threshold) {
+      throw Error(w + ": near_palm_threshold must not be above threshold (it lowers the threshold near the palm)");
+    }
+  }
   return m;
 }
 
@@ -209,6 +219,7 @@ void SaveDetectorModel(const DetectorModel& m, const std::string& path) {
      << (m.hog.signed_gradient ? 1 : 0);
   fs << "window_mm" << m.window_mm << "depth_range_mm" << m.depth_range_mm << "tip_depth_offset_mm"
      << m.tip_depth_offset_mm << "threshold" << static_cast<double>(m.threshold);
+  fs << "near_palm_mm" << m.near_palm_mm << "near_palm_threshold" << static_cast<double>(m.near_palm_threshold);
   fs << "scale_factors" << m.scale_factors;
   fs << "svm_bias" << static_cast<double>(m.svm.bias);
   fs << "svm_weights" << "[:";

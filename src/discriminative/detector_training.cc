@@ -316,7 +316,9 @@ std::vector<std::vector<FingertipCandidate>> DetectAll(FingertipDetector& detect
                                                        const std::vector<LabelledDepthFrame>& frames,
                                                        const Camera& camera) {
   std::vector<std::vector<FingertipCandidate>> out;
-  for (const LabelledDepthFrame& f : frames) out.push_back(detector.Detect(f.depth_mm, f.hand_mask, camera));
+  for (const LabelledDepthFrame& f : frames) {
+    out.push_back(detector.SecondStageInput(detector.Detect(f.depth_mm, f.hand_mask, camera), f.palm_centre));
+  }
   return out;
 }
 
@@ -327,6 +329,8 @@ void TrainRankerStage(const DetectorTrainingOptions& o, const Camera& camera,
                       const std::vector<LabelledDepthFrame>& val, DetectorModel* m, DetectorTrainingReport* r,
                       const std::function<void(const std::string&)>& log) {
   m->threshold = o.ranker_svm_threshold;
+  m->near_palm_threshold = std::min(o.ranker_svm_threshold, o.ranker_near_palm_svm_threshold);
+  m->near_palm_mm = o.ranker_near_palm_mm;
   m->ranker = CandidateRanker();
   m->rank_local_maxima = true;
   const DetectorOptions options;
@@ -517,6 +521,7 @@ DetectorModel TrainDetector(const DetectorTrainingOptions& o, DetectorTrainingRe
       best = t;
     }
     m.threshold = best;
+    m.near_palm_threshold = best;
     r.validation_detection_recall = EvaluateCandidates(candidates, val, palm, 10.0, best).all.Recall();
   }
   if (o.ranker_frames > 0) TrainRankerStage(o, camera, val, &m, &r, log);

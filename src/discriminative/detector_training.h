@@ -64,10 +64,11 @@ struct DetectorTrainingOptions {
   HogParams hog = FingertipHogParams();  // DetectorModel::hog
   double window_mm = 40.0;            // DetectorModel::window_mm
   // DetectorModel::scale_factors; training samples scales uniformly (in log) between the extremes.
-  // Two levels cost 0.9 pp of recall against three (0.84, 1.0, 1.19: seeds 2001 and 5001) for
-  // two thirds of the pixels, which keeps the discriminative stage under 10 ms on 2 cores (with
-  // three levels it took 9.8-10.0 ms).
-  std::vector<double> scale_factors = {0.84, 1.19};
+  // Held-out recall over ten seeds (2001-5001 and 7001-12001, 140 frames each, 6683 visible
+  // tips), all with the threshold near the palm below: these three levels 0.955 and 0.957 (training
+  // seeds 1 and 2); {0.84, 1.19}, two thirds of the pixels, 0.951 and 0.953; {1.0, 1.19} and
+  // {0.92, 1.19} 0.952, {0.84, 1.0} 0.948, {0.71, 0.84, 1.0} 0.950 (seed 1).
+  std::vector<double> scale_factors = {0.84, 1.0, 1.19};
   double depth_range_mm = 50.0;       // DetectorModel::depth_range_mm
   int rotations = 4;                  // every sample also turned by 90, 180, 270 degrees (paper)
   int positives_per_rotation = 2;     // jittered samples per visible tip and rotation
@@ -90,6 +91,13 @@ struct DetectorTrainingOptions {
   // 0.951/0.945/0.952) but 0.19-0.26 false candidates per frame instead of 0.36-0.41.
   int ranker_frames = 840;
   float ranker_svm_threshold = -1.0f;
+  // DetectorModel::near_palm_threshold and near_palm_mm with the second stage: within 60 mm of the
+  // palm centre (kExtendedTipDistanceMm, where curled fingers' tips lie) the trees also see the
+  // windows scoring in (-1.5, -1]. Held-out recall over the ten seeds above (training seed 1):
+  // three levels 0.955 with it, 0.951 without; two levels 0.951 and 0.950 (-2 within 60 mm 0.950,
+  // within 80 mm 0.952; -1.5 everywhere 0.949).
+  float ranker_near_palm_svm_threshold = -1.5f;
+  double ranker_near_palm_mm = 60.0;
   RankerTrainingOptions ranker;
   // The tip depth regressor (candidate_ranker.h), trained on the same frames' local maxima whose
   // ray passes within tip_depth_ray_mm of a visible fingertip, before the trees above, which then

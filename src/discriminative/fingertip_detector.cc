@@ -204,12 +204,20 @@ std::vector<FingertipCandidate> FingertipDetector::DetectWindows(const cv::Mat& 
 
 std::vector<FingertipCandidate> FingertipDetector::Detect(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
                                                           const Camera& camera) {
-  std::vector<FingertipCandidate> windows = DetectWindows(depth_mm, hand_mask, camera, model_.threshold);
-  if (model_.rank_local_maxima) {
-    if (static_cast<int>(windows.size()) > options_.max_local_maxima) windows.resize(options_.max_local_maxima);
-    return windows;
-  }
+  std::vector<FingertipCandidate> windows = DetectWindows(depth_mm, hand_mask, camera, LowestSvmThreshold(model_));
+  if (model_.rank_local_maxima) return windows;
   return SuppressNonMaxima(std::move(windows), options_.nms_radius_mm, options_.max_candidates);
+}
+
+std::vector<FingertipCandidate> FingertipDetector::SecondStageInput(std::vector<FingertipCandidate> candidates,
+                                                                    const Eigen::Vector3d& palm_centre_mm) const {
+  candidates = ApplySvmThresholds(model_, std::move(candidates), palm_centre_mm);
+  if (model_.rank_local_maxima && static_cast<int>(candidates.size()) > options_.max_local_maxima) {
+    std::stable_sort(candidates.begin(), candidates.end(),
+                     [](const FingertipCandidate& a, const FingertipCandidate& b) { return a.svm_score > b.svm_score; });
+    candidates.resize(options_.max_local_maxima);
+  }
+  return candidates;
 }
 
 std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipCandidate> candidates,
@@ -217,6 +225,7 @@ std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipC
                                                           const Camera& camera,
                                                           const Eigen::Vector3d& palm_centre_mm,
                                                           const PalmDistanceOptions& palm) const {
+  candidates = SecondStageInput(std::move(candidates), palm_centre_mm);
   if (!model_.ranker.empty() || !model_.tip_depth.empty()) {
     CheckInputs(depth_mm, hand_mask, camera);
     candidates = RankCandidates(model_.ranker, model_.tip_depth, model_.tip_depth_offset_mm, std::move(candidates),
@@ -227,6 +236,24 @@ std::vector<FingertipCandidate> FingertipDetector::Select(std::vector<FingertipC
                                    std::numeric_limits<int>::max());
   }
   return SelectFingertips(std::move(candidates), palm_centre_mm, palm);
+}
+
+float LowestSvmThreshold(const DetectorModel& model) {
+  return model.near_palm_mm > 0 ? std::min(model.threshold, model.near_palm_threshold) : model.threshold;
+}
+
+std::vector<FingertipCandidate> ApplySvmThresholds(const DetectorModel& model,
+                                                   std::vector<FingertipCandidate> candidates,
+                                                   const Eigen::Vector3d& palm_centre_mm) {
+  const double r2 = model.near_palm_mm * model.near_palm_mm;
+  candidates.erase(std::remove_if(candidates.begin(), candidates.end(),
+                                  [&](const FingertipCandidate& c) {
+                                    if (c.svm_score > model.threshold) return false;
+                                    const bool near = (c.position_mm - palm_centre_mm).squaredNorm() < r2;
+                                    return !(near && c.svm_score > model.near_palm_threshold);
+                                  }),
+                   candidates.end());
+  return candidates;
 }
 
 std::vector<FingertipCandidate> SuppressNonMaxima(std::vector<FingertipCandidate> candidates, double radius_mm,

@@ -5,9 +5,10 @@
 // positions, then rejection of candidates too near or too far from the palm centre, at most five.
 // A second stage the paper does not have (candidate_ranker.h) re-scores the candidates when the
 // model carries one; the shipped model's re-scores the score maps' local maxima, and suppression
-// comes after it (Detect returns the maxima, Select re-scores, suppresses and picks). Its
-// regression trees also say how deep behind the surface each candidate's site lies, which a
-// curled finger's tip needs (TipDepthRegressor).
+// comes after it (Detect returns the maxima, Select thresholds them, re-scores, suppresses and
+// picks). Its regression trees also say how deep behind the surface each candidate's site lies,
+// which a curled finger's tip needs (TipDepthRegressor), and near the palm centre, where curled
+// fingers' tips lie, the SVM's threshold is lower (DetectorModel::near_palm_threshold).
 //
 //   FingertipDetector detector(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
 //   const Camera& camera = rig.cameras[rig.DepthCameraIndex()];
@@ -61,6 +62,12 @@ struct DetectorModel {
   HogParams hog;
   LinearSvm svm;
   float threshold = 0.0f;                  // a window with an SVM score above it is a candidate
+  // ...and one nearer than near_palm_mm to the palm centre when its score is above
+  // near_palm_threshold (<= threshold; Select applies it, the palm centre being known there). A
+  // finger curled onto the palm shows the SVM no fingertip outline, and its best windows score
+  // lower than an extended finger's. near_palm_mm = 0 (format version 5 and earlier): none.
+  float near_palm_threshold = 0.0f;
+  double near_palm_mm = 0.0;
   double window_mm = 40.0;                 // millimetres a window spans at the hand's median depth
   std::vector<double> scale_factors = {0.84, 1.0, 1.19};  // pyramid levels around that scale
   double depth_range_mm = 50.0;            // PreprocessDepth: mm per 100 grey levels
@@ -86,8 +93,9 @@ struct DetectorModel {
 // earlier one: version 2 added signed_gradient (version 1 files are unsigned), version 3 the
 // second stage's trees (earlier files have none), version 4 the rays and polar depths among the
 // trees' features and ranker_input (version 3's trees re-score suppressed candidates), version 5
-// the tip depth regressor's trees (earlier files keep the constant offset).
-inline constexpr int kDetectorModelFormatVersion = 5;
+// the tip depth regressor's trees (earlier files keep the constant offset), version 6 the lower
+// SVM threshold near the palm (earlier files have one threshold).
+inline constexpr int kDetectorModelFormatVersion = 6;
 
 // Reads a model file (YAML). Throws handtrack::Error naming the file: missing, not YAML or
 // truncated, an unknown format version, a window size other than 32x32 (the paper's), a wrong number
@@ -110,9 +118,10 @@ struct DetectorOptions {
   // With 40 or 60 the version 3 model found no more held-out tips, with 10 0.3-0.6 pp fewer.
   int max_candidates = 20;
   // With a model whose second stage re-scores local maxima (DetectorModel::rank_local_maxima),
-  // the most of them Detect returns (highest SVM scores first), before suppression. The shipped
-  // model finds 41 per frame on average, at most 75, on 140 held-out frames each of seeds 2001,
-  // 4001 and 5001: the cap bounds the second stage's time on unusual frames, not the recall.
+  // the most of them the second stage re-scores (SecondStageInput: highest SVM scores first),
+  // before suppression. The shipped model passes 73-77 per frame on average, at most 107-125, on
+  // 140 held-out frames each of ten seeds (2001-5001, 7001-12001); a cap of 120 instead finds the
+  // same tips, one of 60 0.1 pp fewer: the cap bounds the second stage's time, not the recall.
   int max_local_maxima = 80;
   // Radius around a candidate pixel whose hand depths give its surface depth (SurfaceDepth), mm.
   double depth_radius_mm = 4.0;
@@ -174,23 +183,30 @@ class FingertipDetector {
   // the same size; `camera`: the depth camera (intrinsics for the scale and unprojection).
   // Evaluates only windows over the mask's bounding box plus half a window. Returns the candidates
   // after non-maximum suppression, best first, at most options.max_candidates; or, for a model
-  // whose second stage re-scores local maxima, the local maxima above the threshold before
-  // suppression, at most options.max_local_maxima (Select suppresses them); empty (no error)
-  // for an empty mask or a mask without measured depth. Throws handtrack::Error on wrong types
-  // or sizes.
+  // whose second stage re-scores local maxima, every local maximum above the lowest SVM threshold
+  // (LowestSvmThreshold), best SVM score first, before suppression (Select thresholds them by
+  // their distance from the palm centre, caps and suppresses them); empty (no error) for an empty
+  // mask or a mask without measured depth. Throws handtrack::Error on wrong types or sizes.
   std::vector<FingertipCandidate> Detect(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
                                          const Camera& camera);
+
+  // What Select's second stage re-scores of Detect's `candidates`: those passing the model's SVM
+  // thresholds for their distance from the palm centre (ApplySvmThresholds), at most
+  // options.max_local_maxima of them (highest SVM scores first) for a model that re-scores local
+  // maxima.
+  std::vector<FingertipCandidate> SecondStageInput(std::vector<FingertipCandidate> candidates,
+                                                   const Eigen::Vector3d& palm_centre_mm) const;
 
   // Every candidate window above `threshold` (before non-maximum suppression), for training
   // (hard negatives) and tests; the model's threshold when none is given.
   std::vector<FingertipCandidate> DetectWindows(const cv::Mat& depth_mm, const cv::Mat& hand_mask,
                                                 const Camera& camera, float threshold);
 
-  // The detector's choice of fingertips among `candidates` (Detect's, on the same image): the
-  // palm filter's distance range, then the model's second stage when it has one (every candidate
-  // re-scored and placed at its regressed tip depth, those at or below the threshold dropped,
-  // then non-maximum suppression by the new score when the candidates are local maxima), then
-  // SelectFingertips.
+  // The detector's choice of fingertips among `candidates` (Detect's, on the same image): those of
+  // SecondStageInput, the palm filter's distance range, then the model's second stage when it has
+  // one (every candidate re-scored and placed at its regressed tip depth, those at or below the
+  // threshold dropped, then non-maximum suppression by the new score when the candidates are
+  // local maxima), then SelectFingertips.
   std::vector<FingertipCandidate> Select(std::vector<FingertipCandidate> candidates, const cv::Mat& depth_mm,
                                          const cv::Mat& hand_mask, const Camera& camera,
                                          const Eigen::Vector3d& palm_centre_mm,
@@ -222,6 +238,14 @@ std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, co
 // placed placed_offset_mm behind it now.
 Eigen::Vector3d PlaceAtTipDepth(const Camera& camera, const FingertipCandidate& candidate,
                                 double placed_offset_mm, double offset_mm);
+
+// The lowest SVM score a candidate anywhere may have to pass the model's thresholds.
+float LowestSvmThreshold(const DetectorModel& model);
+// The candidates whose SVM score passes the model's threshold, or near_palm_threshold when they
+// are within near_palm_mm of the palm centre; in their order.
+std::vector<FingertipCandidate> ApplySvmThresholds(const DetectorModel& model,
+                                                   std::vector<FingertipCandidate> candidates,
+                                                   const Eigen::Vector3d& palm_centre_mm);
 
 // Greedy non-maximum suppression in 3D: keeps, best score first, each candidate farther than
 // radius_mm from every one kept before it, at most max_kept of them. Returns them best first.

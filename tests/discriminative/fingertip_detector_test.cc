@@ -54,6 +54,10 @@ TEST(DetectorModel, DefaultLoadsAndSaveRoundTrips) {
   EXPECT_EQ(r.svm.weights, m.svm.weights);  // bit-exact
   EXPECT_EQ(r.svm.bias, m.svm.bias);
   EXPECT_EQ(r.threshold, m.threshold);
+  EXPECT_GT(m.near_palm_mm, 0);
+  EXPECT_LT(m.near_palm_threshold, m.threshold);
+  EXPECT_EQ(r.near_palm_mm, m.near_palm_mm);
+  EXPECT_EQ(r.near_palm_threshold, m.near_palm_threshold);
   EXPECT_EQ(r.scale_factors, m.scale_factors);
   EXPECT_EQ(r.window_mm, m.window_mm);
   EXPECT_EQ(r.tip_depth_offset_mm, m.tip_depth_offset_mm);
@@ -142,7 +146,7 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
     return at == std::string::npos ? t : t.substr(0, at);
   };
   ASSERT_TRUE(DefaultDetectorModel().hog.signed_gradient);
-  const std::string v2 = without_ranker(Replaced(text, "format_version: 5", "format_version: 2"));
+  const std::string v2 = without_ranker(Replaced(text, "format_version: 6", "format_version: 2"));
   const DetectorModel two = ParseDetectorModel(v2, "v2.yaml");
   EXPECT_TRUE(two.hog.signed_gradient);
   EXPECT_TRUE(two.ranker.empty());
@@ -153,14 +157,14 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
   EXPECT_FALSE(one.hog.signed_gradient);
   EXPECT_TRUE(one.ranker.empty());
   EXPECT_EQ(one.svm.weights, DefaultDetectorModel().svm.weights);
-  const std::string v6 = ErrorOf([&] { ParseDetectorModel(Replaced(text, "format_version: 5", "format_version: 6"), "v6.yaml"); });
-  EXPECT_NE(v6.find("v6.yaml: format_version 6 is not supported"), std::string::npos) << v6;
+  const std::string v7 = ErrorOf([&] { ParseDetectorModel(Replaced(text, "format_version: 6", "format_version: 7"), "v7.yaml"); });
+  EXPECT_NE(v7.find("v7.yaml: format_version 7 is not supported"), std::string::npos) << v7;
   const std::string no_sign = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1\n", ""), "v5.yaml"); });
   EXPECT_NE(no_sign.find("v5.yaml"), std::string::npos) << no_sign;
   EXPECT_NE(no_sign.find("signed_gradient"), std::string::npos) << no_sign;
   const std::string bad = ErrorOf([&] { ParseDetectorModel(Replaced(text, "signed_gradient: 1", "signed_gradient: 2"), "s.yaml"); });
   EXPECT_NE(bad.find("s.yaml: signed_gradient must be 0 or 1"), std::string::npos) << bad;
-  // A version 3, 4 or 5 file must say whether it has a second stage.
+  // A file of version 3 or later must say whether it has a second stage.
   const std::string no_ranker = ErrorOf([&] { ParseDetectorModel(without_ranker(text), "r.yaml"); });
   EXPECT_NE(no_ranker.find("r.yaml: missing field 'ranker_trees'"), std::string::npos) << no_ranker;
 }
@@ -175,7 +179,7 @@ TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {
   const std::string path = TempPath("v3.yaml").string();
   SaveDetectorModel(m, path);
   const std::string v4 = yaml::ReadFileText(path);
-  const std::string v3 = Replaced(Replaced(v4, "format_version: 5", "format_version: 3"), "ranker_input: local_maxima\n", "");
+  const std::string v3 = Replaced(Replaced(v4, "format_version: 6", "format_version: 3"), "ranker_input: local_maxima\n", "");
   const DetectorModel three = ParseDetectorModel(v3, "v3.yaml");
   ASSERT_EQ(three.ranker.trees.size(), 1u);
   EXPECT_EQ(three.ranker.trees[0].child_feature[1], kRelief);
@@ -201,7 +205,7 @@ TEST(DetectorModel, Version4FilesKeepTheConstantTipDepth) {
   const std::string v5 = yaml::ReadFileText(path);
   const size_t at = v5.find("tip_depth_trees:");
   ASSERT_NE(at, std::string::npos);
-  const std::string v4 = Replaced(v5.substr(0, at), "format_version: 5", "format_version: 4");
+  const std::string v4 = Replaced(v5.substr(0, at), "format_version: 6", "format_version: 4");
   const DetectorModel four = ParseDetectorModel(v4, "v4.yaml");
   EXPECT_TRUE(four.tip_depth.empty());
   EXPECT_EQ(four.ranker.trees.size(), DefaultDetectorModel().ranker.trees.size());
@@ -211,6 +215,58 @@ TEST(DetectorModel, Version4FilesKeepTheConstantTipDepth) {
   const std::string more = ErrorOf([&] { ParseDetectorModel(Replaced(v5, count, count + "1"), "more.yaml"); });
   EXPECT_NE(more.find("more.yaml: tip_depth_nodes has "), std::string::npos) << more;
   EXPECT_EQ(more.find('\n'), std::string::npos) << more;
+}
+
+// Version 6 added the lower SVM threshold near the palm: a version 5 file has one threshold, and
+// a version 6 file must give both fields, the one near the palm not above the other.
+TEST(DetectorModel, Version5FilesHaveOneSvmThreshold) {
+  const std::string path = TempPath("v5.yaml").string();
+  SaveDetectorModel(DefaultDetectorModel(), path);
+  const std::string v6 = yaml::ReadFileText(path);
+  const size_t from = v6.find("near_palm_mm:"), to = v6.find("scale_factors:");
+  ASSERT_NE(from, std::string::npos);
+  ASSERT_LT(from, to);
+  const std::string v6_without = v6.substr(0, from) + v6.substr(to);
+  const DetectorModel five = ParseDetectorModel(Replaced(v6_without, "format_version: 6", "format_version: 5"), "v5.yaml");
+  EXPECT_EQ(five.near_palm_mm, 0.0);
+  EXPECT_EQ(five.near_palm_threshold, five.threshold);
+  EXPECT_EQ(LowestSvmThreshold(five), five.threshold);
+  const std::string missing = ErrorOf([&] { ParseDetectorModel(v6_without, "no.yaml"); });
+  EXPECT_NE(missing.find("no.yaml: missing field 'near_palm_mm'"), std::string::npos) << missing;
+  DetectorModel above = DefaultDetectorModel();
+  above.near_palm_threshold = above.threshold + 0.5f;
+  SaveDetectorModel(above, path);
+  const std::string e = ErrorOf([&] { LoadDetectorModel(path); });
+  EXPECT_NE(e.find(path + ": near_palm_threshold must not be above threshold"), std::string::npos) << e;
+  EXPECT_EQ(e.find('\n'), std::string::npos) << e;
+}
+
+// A candidate passes on its SVM score: above the threshold anywhere, above the lower one only
+// nearer than near_palm_mm to the palm centre.
+TEST(FingertipDetector, TheLowerSvmThresholdHoldsOnlyNearThePalm) {
+  DetectorModel m;
+  m.threshold = -1.0f;
+  m.near_palm_threshold = -1.5f;
+  m.near_palm_mm = 60.0;
+  EXPECT_EQ(LowestSvmThreshold(m), -1.5f);
+  const Eigen::Vector3d palm(0, 0, 400);
+  auto at = [&](double x, float svm) {
+    FingertipCandidate c;
+    c.position_mm = palm + Eigen::Vector3d(x, 0, 0);
+    c.svm_score = c.score = svm;
+    return c;
+  };
+  const std::vector<FingertipCandidate> kept = ApplySvmThresholds(
+      m, {at(100, -0.5f), at(100, -1.2f), at(40, -1.2f), at(40, -1.6f), at(59, -1.4f), at(61, -1.4f), at(61, -1.0f)},
+      palm);
+  ASSERT_EQ(kept.size(), 3u);
+  EXPECT_EQ(kept[0].position_mm.x(), 100);
+  EXPECT_EQ(kept[1].position_mm.x(), 40);
+  EXPECT_EQ(kept[1].svm_score, -1.2f);
+  EXPECT_EQ(kept[2].position_mm.x(), 59);
+  m.near_palm_mm = 0;  // none: one threshold
+  EXPECT_EQ(LowestSvmThreshold(m), -1.0f);
+  EXPECT_EQ(ApplySvmThresholds(m, {at(40, -1.2f), at(40, -0.9f)}, palm).size(), 1u);
 }
 
 // The second stage's trees: a tree count that the numbers do not match, or a split on a feature
@@ -310,12 +366,12 @@ TEST(FingertipDetector, CandidatesAreOnTheHandAndSelectSuppressesThem) {
   for (const LabelledDepthFrame& f : HeldOutFrames()) {
     const auto c = det.Detect(f.depth_mm, f.hand_mask, cam);
     total += static_cast<int>(c.size());
-    EXPECT_LE(c.size(), static_cast<size_t>(DetectorOptions().max_local_maxima));
+    EXPECT_LE(det.SecondStageInput(c, f.palm_centre).size(), static_cast<size_t>(DetectorOptions().max_local_maxima));
     for (size_t i = 0; i < c.size(); ++i) {
       if (i > 0) {
         EXPECT_GE(c[i - 1].score, c[i].score);
       }
-      EXPECT_GT(c[i].score, det.model().threshold);
+      EXPECT_GT(c[i].score, LowestSvmThreshold(det.model()));
       EXPECT_EQ(c[i].score, c[i].svm_score);
       const cv::Point p(cvRound(c[i].pixel.x), cvRound(c[i].pixel.y));
       ASSERT_TRUE(cv::Rect(0, 0, 320, 240).contains(p));
@@ -356,15 +412,12 @@ TEST(FingertipDetector, WithoutRankingLocalMaximaDetectSuppresses) {
 }
 
 // 140 held-out frames (20 per motion family, seed 4001). Measured with the shipped model: recall
-// 0.945 of 676 visible fingertips within 10 mm, mean error 1.99 mm, 0.40 false candidates per
-// frame after the palm filter (ground-truth palm centre). Without the tip depth regressor, with
-// 400 trees and with the palm filter from 30 mm (the model before): 0.917, 2.23 mm and 0.57.
-// Version 3's second stage (13 features, on the SVM's 20 suppressed candidates): 0.873, 2.34 mm
-// and 0.67. The bounds are the measurements rounded against us; the method's recall target
-// (>= 95 %) is not reached on this seed (on seeds 2001 and 5001: 0.951 and 0.952): 23 of the 676
-// tips have no SVM local maximum within 10 mm even at the regressed depth, 16 of them of fingers
-// curled within 60 mm of the palm centre, and 8 rank sixth or lower among the candidates of
-// their frame (candidate_ranker.h).
+// 0.957 of 676 visible fingertips within 10 mm, mean error 2.00 mm, 0.33 false candidates per
+// frame after the palm filter (ground-truth palm centre). With two pyramid levels and one SVM
+// threshold (the model before): 0.945, 1.99 mm and 0.40; without the tip depth regressor, with
+// 400 trees and with the palm filter from 30 mm: 0.917, 2.23 mm and 0.57. Version 3's second
+// stage (13 features, on the SVM's 20 suppressed candidates): 0.873, 2.34 mm and 0.67. The
+// bounds are the measurements rounded against us; the recall bound is the method's target.
 TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   FingertipDetector det(DefaultDetectorModel(), DetectorOptions(), Backend::kCpu, nullptr);
   const std::vector<LabelledDepthFrame> frames = RenderLabelledFrames(DefaultHandModel(), DepthCamera(), 4001, 140);
@@ -372,9 +425,9 @@ TEST(FingertipDetector, QualityOnHeldOutSyntheticFrames) {
   std::printf("held-out (seed 4001, %d frames): recall %.3f of %d visible tips within 10 mm, mean error %.2f mm, "
               "%.2f false candidates per frame\n",
               q.frames, q.Recall(), q.visible_tips, q.mean_error_mm, q.FalsePerFrame());
-  EXPECT_GE(q.Recall(), 0.94);
-  EXPECT_LE(q.FalsePerFrame(), 0.45);
-  EXPECT_LE(q.mean_error_mm, 2.0);
+  EXPECT_GE(q.Recall(), 0.95);
+  EXPECT_LE(q.FalsePerFrame(), 0.35);
+  EXPECT_LE(q.mean_error_mm, 2.05);
 }
 
 class VulkanFingertipTest : public testing::VulkanTest {};
@@ -438,8 +491,8 @@ TEST(FingertipDetector, RealKinectFrame) {
     found += best <= 15.0 ? 1 : 0;
   }
   std::printf("NYU: %d of 5 fingertips within 15 mm (%zu candidates after the palm filter)\n", found, tips.size());
-  // Measured: all five within 5.0-8.5 mm (before the tip depth regressor 4.6-8.8 mm, version 3's
-  // second stage 3.6-9.0 mm). With the SVM score alone the ring tip's window ranked sixth, below
+  // Measured: all five within 4.9-9.8 mm (with two pyramid levels 5.0-8.5 mm, before the tip
+  // depth regressor 4.6-8.8 mm, version 3's second stage 3.6-9.0 mm). With the SVM score alone the ring tip's window ranked sixth, below
   // a false candidate on the palm, and 4 of 5 were found.
   EXPECT_EQ(found, 5);
 }
