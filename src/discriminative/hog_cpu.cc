@@ -243,8 +243,9 @@ class CpuHogScorer final : public HogScorer {
     r->scores = cv::Mat();
     if (r->blocks_x == 0) return;
     Gradients(img);
-    MarkCellsWithVotes(img.cols, r->blocks_x + 1, r->blocks_y + 1);
+    // Block (bx, by) covers cells bx..bx+1, by..by+1 (2x2 cells, a stride of one cell).
     const int cells_x = r->blocks_x + 1;
+    MarkCellsWithVotes(img.cols, cells_x, r->blocks_y + 1);
     for (int by = 0; by < r->blocks_y; ++by) {
       for (int bx = 0; bx < r->blocks_x; ++bx) {
         // A block whose four cells have no vote stays zero (its histogram is zero, and L2-Hys
