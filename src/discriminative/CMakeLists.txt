@@ -15,6 +15,9 @@ add_library(handtrack_fingertips STATIC
 target_link_libraries(handtrack_fingertips
   PUBLIC handtrack_common handtrack_gpu handtrack_rig opencv_core
   PRIVATE handtrack_shaders handtrack_yaml handtrack_config_embedded opencv_imgproc opencv_objdetect)
+# sqrt without errno lets the CPU reference's per-pixel gradient loop vectorise (the results are
+# the same: no argument is negative).
+set_source_files_properties(hog_cpu.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
 # Training and evaluation of the detector on synthetic depth (renderer + motions + kinematics).
 add_library(handtrack_fingertip_training STATIC
   detector_training.cc

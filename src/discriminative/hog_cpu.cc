@@ -2,8 +2,11 @@
 // each block's 2x2-cell histogram (Gaussian x tent weights), L2-Hys, then the window scores.
 // Blocks without a vote are left zero, which is what computing them gives.
 // The summation orders here are the ones the shaders use (hog_cells.comp, hog_normalise.comp,
-// hog_svm.comp), so the two agree to float rounding.
+// hog_svm.comp), except within a block's sum for a window (WindowScores), so the two agree to
+// float rounding.
 #include <algorithm>
+#include <bit>
+#include <cstdint>
 #include <Eigen/Core>
 #include <cmath>
 #include <opencv2/objdetect.hpp>
@@ -121,6 +124,13 @@ void CheckLevels(const std::vector<cv::Mat>& levels, const LinearSvm& svm, const
 
 namespace {
 
+// std::floor for |x| < 2^31, written so that a loop of it vectorises with SSE2 (std::floor
+// needs SSE4.1's roundps, and the loop around it stays scalar otherwise).
+inline float FloorExact(float x) {
+  const float t = static_cast<float>(static_cast<int>(x));  // toward zero
+  return x < t ? t - 1.f : t;
+}
+
 int ReflectIndex(int i, int n) {  // BORDER_REFLECT_101 for one step outside [0, n)
   if (i < 0) return std::min(-i, n - 1);
   if (i >= n) return std::max(2 * n - 2 - i, 0);
@@ -170,7 +180,7 @@ class CpuHogScorer final : public HogScorer {
       for (int x = 0; x < w; ++x) {
         const float mag = std::sqrt(dx[x] * dx[x] + dy[x] * dy[x]);
         float angle = FastAtanDegrees(dy[x], dx[x]) * deg_to_rad * angle_scale - 0.5f;
-        const float hf = std::floor(angle);
+        const float hf = FloorExact(angle);
         angle -= hf;
         votes[2 * x] = mag * (1.f - angle);
         votes[2 * x + 1] = mag * angle;
@@ -194,28 +204,34 @@ class CpuHogScorer final : public HogScorer {
       for (int y = cy * c; y < (cy + 1) * c; ++y) {
         const float* v = &votes_[static_cast<size_t>(y) * width * 2];
         for (int cx = 0; cx < cells_x; ++cx) {
-          uint8_t any = 0;
-          for (int x = 2 * cx * c; x < 2 * (cx + 1) * c; ++x) any |= v[x] != 0.f;
-          cell_has_votes_[static_cast<size_t>(cy) * cells_x + cx] |= any;
+          // The votes' bits, or-ed: integer arithmetic vectorises where a float compare does not
+          // (a vote is never -0: the magnitude and both weights are >= 0).
+          uint32_t any = 0;
+          for (int x = 2 * cx * c; x < 2 * (cx + 1) * c; ++x) any |= std::bit_cast<uint32_t>(v[x]);
+          cell_has_votes_[static_cast<size_t>(cy) * cells_x + cx] |= any != 0;
         }
       }
     }
   }
 
-  void BlockHistogram(int width, int x0, int y0, float* hist) const {
-    const int b = p_.block_size, nc = p_.CellsPerBlock(), ncells = nc * nc;
-    std::fill(hist, hist + p_.BlockLength(), 0.f);
+  // The four cells' votes for a bin are one 4-float vector (CheckHogParams: 2x2 cells), so that
+  // a pixel's vote is two vector additions instead of eight scalar ones; each cell's bin still
+  // sums its votes in pixel order, as the shader does.
+  void BlockHistogram(int width, int x0, int y0, float* hist) {
+    const int b = p_.block_size, bins = p_.bins;
+    using Cells = Eigen::Array4f;
+    cell_votes_.assign(static_cast<size_t>(bins), Cells::Zero());  // [bin](cell)
     for (int i = 0; i < b; ++i) {
+      const size_t row = (static_cast<size_t>(y0 + i) * width + x0) * 2;
       for (int j = 0; j < b; ++j) {
-        const size_t o = (static_cast<size_t>(y0 + i) * width + (x0 + j)) * 2;
-        const float a0 = votes_[o], a1 = votes_[o + 1];
-        const int h0 = bins_[o], h1 = bins_[o + 1];
-        const float* w = &weights_[(static_cast<size_t>(i) * b + j) * ncells];
-        for (int c = 0; c < ncells; ++c) {
-          hist[c * p_.bins + h0] += a0 * w[c];
-          hist[c * p_.bins + h1] += a1 * w[c];
-        }
+        const size_t o = row + 2 * j;
+        const Eigen::Map<const Cells> w(&weights_[(static_cast<size_t>(i) * b + j) * 4]);
+        cell_votes_[bins_[o]] += votes_[o] * w;
+        cell_votes_[bins_[o + 1]] += votes_[o + 1] * w;
       }
+    }
+    for (int c = 0; c < 4; ++c) {
+      for (int k = 0; k < bins; ++k) hist[c * bins + k] = cell_votes_[k][c];
     }
   }
 
@@ -246,6 +262,7 @@ class CpuHogScorer final : public HogScorer {
     // Block (bx, by) covers cells bx..bx+1, by..by+1 (2x2 cells, a stride of one cell).
     const int cells_x = r->blocks_x + 1;
     MarkCellsWithVotes(img.cols, cells_x, r->blocks_y + 1);
+    voting_blocks_.clear();
     for (int by = 0; by < r->blocks_y; ++by) {
       for (int bx = 0; bx < r->blocks_x; ++bx) {
         // A block whose four cells have no vote stays zero (its histogram is zero, and L2-Hys
@@ -253,6 +270,7 @@ class CpuHogScorer final : public HogScorer {
         // took hog_bench's CPU reference from 4.8 to 2.9 ms.
         const uint8_t* c0 = &cell_has_votes_[static_cast<size_t>(by) * cells_x + bx];
         if (!(c0[0] | c0[1] | c0[cells_x] | c0[cells_x + 1])) continue;
+        voting_blocks_.push_back(by * r->blocks_x + bx);
         float* hist = &r->blocks[(static_cast<size_t>(by) * r->blocks_x + bx) * len];
         BlockHistogram(img.cols, bx * p_.block_stride, by * p_.block_stride, hist);
         Normalise(hist);
@@ -264,37 +282,35 @@ class CpuHogScorer final : public HogScorer {
     WindowScores(*r, svm, &r->scores);
   }
 
-  // Every window's bias + w . d: the window's blocks in descriptor order, each block's products
-  // summed over its bins in order, then added to the score (the shader's order, hog_svm.comp).
-  // The blocks are read bin by bin (planes_), so that the loop runs along a row of windows and
-  // vectorises without changing any window's order of summation.
+  // Every window's bias + w . d, as the shader adds it (hog_svm.comp): the window's blocks in
+  // descriptor order, each block's products summed over its bins, then added to the score.
+  // Each block's nine sums (one per position it can take in a window) come first, as one matrix
+  // product of the SVM's per-position weights with the blocks that have a vote; a window then
+  // adds its nine. Each sum is computed once instead of once per window. Eigen's product may
+  // order a sum's products otherwise than the shader: scores differ from the shader's by float
+  // rounding (up to 1e-6 on the test images).
   void WindowScores(const HogLevelResult& r, const LinearSvm& svm, cv::Mat* scores) {
-    const int len = p_.BlockLength(), nb = p_.BlocksPerWindow();
-    const int bxs = r.blocks_x, bys = r.blocks_y, wx = scores->cols;
-    // A tile of windows keeps its block sums in registers; the last tile reads up to kTile
-    // floats past its row, into the zero padding, for sums it drops.
-    constexpr int kTile = 16;
-    planes_.assign(r.blocks.size() + kTile, 0.f);
-    for (int by = 0; by < bys; ++by) {
-      for (int bx = 0; bx < bxs; ++bx) {
-        const float* h = &r.blocks[(static_cast<size_t>(by) * bxs + bx) * len];
-        for (int i = 0; i < len; ++i) planes_[(static_cast<size_t>(i) * bys + by) * bxs + bx] = h[i];
-      }
+    const int len = p_.BlockLength(), nb = p_.BlocksPerWindow(), positions = nb * nb;
+    const int bxs = r.blocks_x;
+    // Only the blocks with a vote: the others are zero, and so are their sums.
+    const Eigen::Index n = static_cast<Eigen::Index>(voting_blocks_.size());
+    voting_.resize(len, n);
+    for (Eigen::Index k = 0; k < n; ++k) {
+      voting_.col(k) = Eigen::Map<const Eigen::VectorXf>(&r.blocks[static_cast<size_t>(voting_blocks_[k]) * len], len);
     }
+    const Eigen::Map<const Matrix> weights(svm.weights.data(), len, positions);
+    // (block, position); a block without a vote has zero sums.
+    block_sums_.setZero(static_cast<Eigen::Index>(r.blocks.size() / len), positions);
+    voting_sums_.noalias() = voting_.transpose() * weights;
+    for (Eigen::Index k = 0; k < n; ++k) block_sums_.row(voting_blocks_[k]) = voting_sums_.row(k);
+    // A row of windows at a time, so that the additions run along it (a block position's sums
+    // of consecutive blocks are consecutive); each window still adds its nine in order.
     for (int y = 0; y < scores->rows; ++y) {
-      float* out = scores->ptr<float>(y);
-      std::fill(out, out + wx, svm.bias);
+      Eigen::Map<Eigen::ArrayXf> out(scores->ptr<float>(y), scores->cols);
+      out.setConstant(svm.bias);
       for (int bx = 0; bx < nb; ++bx) {
         for (int by = 0; by < nb; ++by) {
-          const float* w = &svm.weights[static_cast<size_t>(bx * nb + by) * len];
-          for (int x0 = 0; x0 < wx; x0 += kTile) {
-            Eigen::Array<float, kTile, 1> sum = Eigen::Array<float, kTile, 1>::Zero();
-            for (int i = 0; i < len; ++i) {
-              const float* h = &planes_[(static_cast<size_t>(i) * bys + (y + by)) * bxs + bx + x0];
-              sum += w[i] * Eigen::Map<const Eigen::Array<float, kTile, 1>>(h);
-            }
-            for (int k = 0; k < std::min(kTile, wx - x0); ++k) out[x0 + k] += sum[k];
-          }
+          out += block_sums_.col(bx * nb + by).segment(static_cast<Eigen::Index>(y + by) * bxs + bx, out.size()).array();
         }
       }
     }
@@ -305,8 +321,11 @@ class CpuHogScorer final : public HogScorer {
   std::vector<float> votes_;
   std::vector<uint8_t> bins_;
   std::vector<float> dx_, dy_, lower_bin_;  // one row's differences and unwrapped bins (Gradients)
-  std::vector<float> planes_;
+  using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>;
+  std::vector<int> voting_blocks_;        // blocks with a vote, in index order (ScoreLevel)
+  Matrix voting_, voting_sums_, block_sums_;  // WindowScores
   std::vector<uint8_t> cell_has_votes_;
+  std::vector<Eigen::Array4f> cell_votes_;  // BlockHistogram
 };
 
 }  // namespace
