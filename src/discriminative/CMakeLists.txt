@@ -29,6 +29,7 @@ target_link_libraries(handtrack_fingertip_training
 # Palm frame, finger databases, hypothesise-and-test retrieval (Sections 5.1, 5.2, 5.4).
 find_library(HANDTRACK_LZ4_LIBRARY lz4 REQUIRED)  # FLANN's C++ headers call LZ4 (serialisation)
 add_library(handtrack_discriminative STATIC
+  binary_morphology.cc
   discriminative_config.cc
   discriminative_estimator.cc
   finger_database.cc

@@ -49,12 +49,24 @@ Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv
     reach = std::max(reach, std::max(1, static_cast<int>(radii_px[k])));
   }
   const double ring_lo = ring_px.first * ring_px.first, ring_hi = ring_px.second * ring_px.second;
+  // No pixel farther than this counts for a disc or the ring.
+  const double r2_max = std::max(ring_hi, *std::max_element(r2.begin(), r2.end()));
   std::vector<int> all(radii_px.size(), 0), hand(radii_px.size(), 0), near(radii_px.size(), 0);
   Neighbourhood n;
   for (int dy = -reach; dy <= reach; ++dy) {
-    for (int dx = -reach; dx <= reach; ++dx) {
+    const double rest = r2_max - dy * dy;
+    if (rest < 0) continue;
+    // The row's pixels within r2_max; off the image they count as not hand.
+    const int span = std::min(reach, static_cast<int>(std::sqrt(rest)));
+    const int y = cy + dy;
+    const bool row_on_image = y >= 0 && y < depth_mm.rows;
+    const float* depth_row = row_on_image ? depth_mm.ptr<float>(y) : nullptr;
+    const uint8_t* mask_row = row_on_image ? hand_mask.ptr<uint8_t>(y) : nullptr;
+    for (int dx = -span; dx <= span; ++dx) {
       const double d2 = dx * dx + dy * dy;
-      const float z = HandDepthAt(depth_mm, hand_mask, cx + dx, cy + dy);
+      const int x = cx + dx;
+      const float z = row_on_image && x >= 0 && x < depth_mm.cols && mask_row[x] != 0 && depth_row[x] > 0.f
+                          ? depth_row[x] : 0.f;  // HandDepthAt
       const bool is_hand = z > 0.f;
       const bool is_near = is_hand && std::abs(z - surface_mm) < kNearSurfaceMm;
       for (size_t k = 0; k < radii_px.size(); ++k) {

@@ -9,6 +9,7 @@
 #include <opencv2/imgproc.hpp>
 #include <opencv2/video/tracking.hpp>
 
+#include "discriminative/binary_morphology.h"
 #include "model/kinematics.h"
 
 namespace handtrack {
@@ -286,11 +287,11 @@ std::optional<PalmFrame> PalmFrameEstimator::Estimate(const HandSegment& segment
   const cv::Rect roi = (cv::boundingRect(segment.mask) + cv::Size(2 * k, 2 * k) - cv::Point(k, k)) &
                        cv::Rect(0, 0, segment.mask.cols, segment.mask.rows);
   const cv::Point offset = roi.tl();
-  cv::Mat closed, opened;
-  cv::morphologyEx(segment.mask(roi), closed, cv::MORPH_CLOSE,
-                   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(kc, kc)));
-  cv::morphologyEx(closed, opened, cv::MORPH_OPEN,
-                   cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
+  // BinaryClose and BinaryOpen give cv::morphologyEx's pixels, about ten times faster for the
+  // opening's disc (binary_morphology.h).
+  const cv::Mat closed =
+      BinaryClose(segment.mask(roi), cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(kc, kc)));
+  const cv::Mat opened = BinaryOpen(closed, cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(k, k)));
   const cv::Mat fingers = FingerPixels(closed, opened,
                                        options_.min_finger_area_mm2 * px_per_mm * px_per_mm);
   cv::Point centre_px;

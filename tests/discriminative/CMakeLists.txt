@@ -2,6 +2,9 @@
 handtrack_add_test(NAME discriminative_palm_test
   SOURCES palm_frame_test.cc
   LIBS handtrack_discriminative handtrack_render handtrack_synth opencv_imgproc opencv_imgcodecs)
+handtrack_add_test(NAME discriminative_morphology_test
+  SOURCES binary_morphology_test.cc
+  LIBS handtrack_discriminative opencv_imgproc)
 handtrack_add_test(NAME discriminative_hog_test
   SOURCES hog_test.cc
   LIBS handtrack_fingertips opencv_imgproc opencv_objdetect)
