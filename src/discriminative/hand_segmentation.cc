@@ -53,8 +53,9 @@ double NearestSurface(const cv::Mat& depth_mm, int count) {
   return -1;
 }
 
-// Keeps one connected blob of `mask`: the largest (box mode) or the one with the nearest mean
-// depth among those of at least min_pixels (nearest-blob mode). Returns false when none is left.
+// Keeps one connected blob of `mask`, in place: the largest (box mode) or the one with the
+// nearest mean depth among those of at least min_pixels (nearest-blob mode). Returns false when
+// none is left.
 bool KeepOneBlob(const cv::Mat& depth_mm, bool nearest, int min_pixels, cv::Mat* mask) {
   cv::Mat labels, stats, centroids;
   const int n = cv::connectedComponentsWithStats(*mask, labels, stats, centroids, 8, CV_32S);
@@ -76,7 +77,11 @@ bool KeepOneBlob(const cv::Mat& depth_mm, bool nearest, int min_pixels, cv::Mat*
     }
   }
   if (best < 0) return false;
-  *mask = labels == best;
+  for (int v = 0; v < labels.rows; ++v) {  // in place: `mask` may be a view of a larger image
+    const int* l = labels.ptr<int>(v);
+    uint8_t* m = mask->ptr<uint8_t>(v);
+    for (int u = 0; u < labels.cols; ++u) m[u] = l[u] == best ? 255 : 0;
+  }
   return true;
 }
 
@@ -98,25 +103,36 @@ std::optional<HandSegment> SegmentHand(const cv::Mat& depth_mm, const Camera& ca
     near = NearestSurface(depth_mm, options.min_nearest_pixels);
     if (near < 0) return std::nullopt;
   }
+  // The largest float not above the band's far end: a float depth is within the band exactly
+  // when it is not above this.
+  const double band_end = near + options.depth_band_mm;
+  float far = static_cast<float>(band_end);
+  if (far > band_end) far = std::nextafter(far, 0.f);
   for (int v = 0; v < depth_mm.rows; ++v) {
     const float* d = depth_mm.ptr<float>(v);
     uint8_t* m = mask.ptr<uint8_t>(v);
-    for (int u = 0; u < depth_mm.cols; ++u) {
-      if (d[u] <= 0.f) continue;
-      const bool in = options.box ? options.box->Contains(back_project(u, v, d[u]))
-                                  : d[u] <= near + options.depth_band_mm;
-      if (in) m[u] = 255;
+    if (options.box) {
+      for (int u = 0; u < depth_mm.cols; ++u) {
+        if (d[u] > 0.f && options.box->Contains(back_project(u, v, d[u]))) m[u] = 255;
+      }
+    } else {
+      for (int u = 0; u < depth_mm.cols; ++u) m[u] = d[u] > 0.f && d[u] <= far ? 255 : 0;
     }
   }
-  if (!KeepOneBlob(depth_mm, !options.box, options.min_blob_pixels, &mask)) return std::nullopt;
+  // The blob search and the points need only the box around what the band or box kept; outside
+  // it the mask is empty.
+  const cv::Rect roi = cv::boundingRect(mask);
+  if (roi.empty()) return std::nullopt;
+  cv::Mat blob = mask(roi);
+  if (!KeepOneBlob(depth_mm(roi), !options.box, options.min_blob_pixels, &blob)) return std::nullopt;
 
   HandSegment seg;
   seg.mask = mask;
   std::vector<float> depths;
-  for (int v = 0; v < mask.rows; ++v) {
+  for (int v = roi.y; v < roi.br().y; ++v) {
     const uint8_t* m = mask.ptr<uint8_t>(v);
     const float* d = depth_mm.ptr<float>(v);
-    for (int u = 0; u < mask.cols; ++u) {
+    for (int u = roi.x; u < roi.br().x; ++u) {
       if (!m[u]) continue;
       seg.points.push_back(back_project(u, v, d[u]).cast<float>());
       seg.pixels.emplace_back(u, v);
