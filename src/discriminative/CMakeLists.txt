@@ -15,9 +15,10 @@ add_library(handtrack_fingertips STATIC
 target_link_libraries(handtrack_fingertips
   PUBLIC handtrack_common handtrack_gpu handtrack_rig opencv_core
   PRIVATE handtrack_shaders handtrack_yaml handtrack_config_embedded opencv_imgproc opencv_objdetect)
-# sqrt without errno lets the CPU reference's per-pixel gradient loop vectorise (the results are
-# the same: no argument is negative).
-set_source_files_properties(hog_cpu.cc PROPERTIES COMPILE_OPTIONS "-fno-math-errno;-fno-trapping-math")
+# Per-pixel loops with float comparisons and square roots vectorise only when GCC may assume that
+# no floating-point exception is observed and that sqrt sets no errno. Neither changes a value:
+# this code never reads errno after a math function, nor the floating-point environment.
+target_compile_options(handtrack_fingertips PRIVATE -fno-math-errno -fno-trapping-math)
 # Training and evaluation of the detector on synthetic depth (renderer + motions + kinematics).
 add_library(handtrack_fingertip_training STATIC
   detector_training.cc
@@ -41,6 +42,7 @@ target_link_libraries(handtrack_discriminative
   PUBLIC handtrack_fingertips handtrack_model handtrack_rig opencv_core
   PRIVATE handtrack_yaml handtrack_discriminative_config_embedded opencv_imgproc opencv_video
           ${HANDTRACK_LZ4_LIBRARY})
+target_compile_options(handtrack_discriminative PRIVATE -fno-math-errno -fno-trapping-math)  # as above
 
 # Global pose retrieval on normalised depth images: the paper's "sog+gpimage" comparison baseline.
 find_package(Threads REQUIRED)  # the database renders entries in parallel

@@ -22,10 +22,6 @@ void CheckInputs(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const Camera
   if (!(camera.MeanFocal() > 0)) throw Error("fingertip detector: camera '" + camera.name + "' has no focal length");
 }
 
-bool IsHand(const cv::Mat& depth_mm, const cv::Mat& mask, int x, int y) {
-  return mask.at<uint8_t>(y, x) != 0 && depth_mm.at<float>(y, x) > 0.f;
-}
-
 // Sub-cell offset of a maximum from the parabola through three scores, in [-0.5, 0.5].
 float ParabolaPeak(float left, float centre, float right) {
   const float curvature = left - 2.f * centre + right;
@@ -38,8 +34,10 @@ float ParabolaPeak(float left, float centre, float right) {
 double HandReferenceDepth(const cv::Mat& depth_mm, const cv::Mat& hand_mask) {
   std::vector<float> z;
   for (int y = 0; y < depth_mm.rows; ++y) {
+    const float* d = depth_mm.ptr<float>(y);
+    const uint8_t* m = hand_mask.ptr<uint8_t>(y);
     for (int x = 0; x < depth_mm.cols; ++x) {
-      if (IsHand(depth_mm, hand_mask, x, y)) z.push_back(depth_mm.at<float>(y, x));
+      if (m[x] != 0 && d[x] > 0.f) z.push_back(d[x]);
     }
   }
   if (z.empty()) return 0.0;
@@ -82,9 +80,11 @@ double SurfaceDepth(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv:
   for (double r : {r0, 2 * r0, 4 * r0}) {
     const int ri = static_cast<int>(std::ceil(r));
     for (int y = std::max(0, cy - ri); y <= std::min(depth_mm.rows - 1, cy + ri); ++y) {
+      const float* d = depth_mm.ptr<float>(y);
+      const uint8_t* m = hand_mask.ptr<uint8_t>(y);
       for (int x = std::max(0, cx - ri); x <= std::min(depth_mm.cols - 1, cx + ri); ++x) {
         if ((x - cx) * (x - cx) + (y - cy) * (y - cy) > r * r) continue;
-        if (IsHand(depth_mm, hand_mask, x, y)) z.push_back(depth_mm.at<float>(y, x));
+        if (m[x] != 0 && d[x] > 0.f) z.push_back(d[x]);
       }
     }
     if (!z.empty()) break;

@@ -21,9 +21,7 @@ cv::Mat DepthToMillimetres(const cv::Mat& depth, double unit_mm) {
   depth.convertTo(mm, CV_32F, unit_mm);
   for (int v = 0; v < mm.rows; ++v) {
     float* row = mm.ptr<float>(v);
-    for (int u = 0; u < mm.cols; ++u) {
-      if (!std::isfinite(row[u]) || row[u] <= 0.f) row[u] = 0.f;
-    }
+    for (int u = 0; u < mm.cols; ++u) row[u] = std::isfinite(row[u]) && row[u] > 0.f ? row[u] : 0.f;
   }
   return mm;
 }
