@@ -132,7 +132,7 @@ void BM_StageWithoutDetector(benchmark::State& state) {
 BENCHMARK(BM_StageWithoutDetector)->Unit(benchmark::kMillisecond);
 
 // Hypothesise and test alone: 5 candidates (at most 1546 labellings, partial ones included, per
-// palm shift; the early rejection cuts most), 25 palm shifts (RetrievalOptions defaults).
+// palm shift; the early rejection cuts most), 3 x 3 palm shifts (RetrievalOptions defaults).
 void BM_HypothesisTesting(benchmark::State& state) {
   const BenchScene& s = Scene();
   const FingerDatabases dbs = FingerDatabases::Build(s.model);

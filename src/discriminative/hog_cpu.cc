@@ -310,7 +310,8 @@ class CpuHogScorer final : public HogScorer {
       out.setConstant(svm.bias);
       for (int bx = 0; bx < nb; ++bx) {
         for (int by = 0; by < nb; ++by) {
-          out += block_sums_.col(bx * nb + by).segment(static_cast<Eigen::Index>(y + by) * bxs + bx, out.size()).array();
+          const Eigen::Index first = static_cast<Eigen::Index>(y + by) * bxs + bx;
+          out += block_sums_.col(bx * nb + by).segment(first, out.size()).array();
         }
       }
     }

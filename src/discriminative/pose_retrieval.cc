@@ -199,7 +199,8 @@ std::vector<Eigen::Vector3d> PoseRetrieval::FingerSamples(const std::vector<Eige
 
 RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& candidates,
                                           const PalmFrame& palm, const DepthEvidence* free_space_depth,
-                                          const std::vector<Eigen::Vector3d>& finger_samples) const {
+                                          const std::vector<Eigen::Vector3d>& finger_samples,
+                                          const UnshiftedDistances* unshifted) const {
   RetrievalResult result;
   const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
   result.labels.assign(candidates.size(), -1);
@@ -224,6 +225,13 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
   for (int c = 0; c < r; ++c) {
     const Eigen::Vector3d q = world_to_palm * candidates[c];
     for (int f = 0; f < kNumFingers; ++f) {
+      // The slack covers the rounding of the two frames' transforms.
+      if (unshifted != nullptr && unshifted->mm[c][f] - unshifted->shift_mm > options_.mu_mm + 1e-6) {
+        index[c][f] = -1;
+        tip_distance[c][f] = free_space[c][f] = 0;
+        s.nn[c][f] = std::numeric_limits<double>::infinity();
+        continue;
+      }
       const FingerDatabase::Match m = databases_->finger(f).Nearest(q);
       index[c][f] = m.index;
       tip_distance[c][f] = m.distance_mm;
@@ -277,6 +285,17 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
           : std::vector<Eigen::Vector3d>();
   const double range = options_.palm_search_mm, step = options_.palm_search_step_mm;
   const int steps = range > 0 && step > 0 ? static_cast<int>(std::floor(range / step + 1e-9)) : 0;
+  UnshiftedDistances unshifted;
+  if (steps > 0) {
+    const Eigen::Affine3d world_to_palm = ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)).inverse();
+    const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
+    for (int c = 0; c < r; ++c) {
+      const Eigen::Vector3d q = world_to_palm * candidates[c];
+      std::array<double, kNumFingers> d;
+      for (int f = 0; f < kNumFingers; ++f) d[f] = databases_->finger(f).Nearest(q).distance_mm;
+      unshifted.mm.push_back(d);
+    }
+  }
   RetrievalResult best;
   long hypotheses = 0, rejected = 0;
   double best_shift = 0;
@@ -284,7 +303,9 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
     for (int j = -steps; j <= steps; ++j) {
       PalmFrame shifted = palm;
       shifted.origin += i * step * palm.x_axis() + j * step * palm.finger_axis();
-      RetrievalResult r = RetrieveAt(candidates, shifted, free_space_depth, finger_samples);
+      unshifted.shift_mm = step * std::hypot(i, j);
+      RetrievalResult r = RetrieveAt(candidates, shifted, free_space_depth, finger_samples,
+                                     steps > 0 ? &unshifted : nullptr);
       hypotheses += r.hypotheses;
       rejected += r.rejected;
       if (!r.valid) continue;

@@ -70,8 +70,9 @@ struct RetrievalOptions {
   // the smaller shift), and Θ~_D's global part is the winning shift's. 0 = the given frame only.
   // Measured on rendered sequences (pose_retrieval_test): +-5 mm raises the frames labelled
   // right from 77 % to 83 % with the estimated palm frame and lowers them from 94 % to 91 % with
-  // the true one (the shifts let a wrong labelling fit better too). 25 shifts cost 25 times the
-  // look-ups (about 0.5 ms for 5 candidates).
+  // the true one (the shifts let a wrong labelling fit better too). The defaults give 3 x 3
+  // shifts; a candidate-finger pair farther than μ plus the shift from the finger's database in
+  // the given frame needs no look-up in the shifted one (UnshiftedDistances).
   double palm_search_mm = 5.0;
   double palm_search_step_mm = 5.0;
   // Free-space test (with DepthEvidence): a point of the retrieved finger is in free space when
@@ -152,12 +153,21 @@ class PoseRetrieval {
   const RetrievalOptions& options() const { return options_; }
 
  private:
+  // Each candidate's distance to each finger's nearest database tip in the unshifted palm frame,
+  // and how far the frame at hand is shifted from it (mm). A shift of s moves every candidate by s
+  // in the databases' frame, so a pair whose unshifted distance exceeds μ + s is rejected without
+  // a look-up (about half of them on rendered frames).
+  struct UnshiftedDistances {
+    std::vector<std::array<double, kNumFingers>> mm;
+    double shift_mm = 0;
+  };
   // Hypothesise and test with the palm frame as given; with `free_space_depth` (non-null) every
   // pair also pays its free-space cost, and with `finger_samples` non-empty (world mm) every
-  // hypothesis its coverage cost.
+  // hypothesis its coverage cost. `unshifted` (may be null) spares look-ups, as said above.
   RetrievalResult RetrieveAt(const std::vector<Eigen::Vector3d>& candidates, const PalmFrame& palm,
                              const DepthEvidence* free_space_depth,
-                             const std::vector<Eigen::Vector3d>& finger_samples) const;
+                             const std::vector<Eigen::Vector3d>& finger_samples,
+                             const UnshiftedDistances* unshifted = nullptr) const;
   // The coverage test's samples: the finger points among `hand_points` for the palm at `palm`.
   std::vector<Eigen::Vector3d> FingerSamples(const std::vector<Eigen::Vector3f>& hand_points,
                                              const PalmFrame& palm) const;

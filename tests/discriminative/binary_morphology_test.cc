@@ -102,8 +102,8 @@ TEST(BinaryMorphology, BadElementsAndMasksAreErrors) {
   EXPECT_NE(message(mask, cv::Mat(3, 3, CV_32FC1, cv::Scalar(1))).find("CV_8UC1"), std::string::npos);
   const cv::Mat gap = (cv::Mat_<uint8_t>(1, 5) << 1, 1, 0, 1, 1);
   EXPECT_NE(message(mask, gap).find("row 0 of the structuring element is not one run"), std::string::npos);
-  EXPECT_NE(message(cv::Mat(8, 8, CV_16UC1, cv::Scalar(1)), cv::Mat(3, 3, CV_8UC1, cv::Scalar(1))).find("mask must be CV_8UC1"),
-            std::string::npos);
+  const cv::Mat square(3, 3, CV_8UC1, cv::Scalar(1));
+  EXPECT_NE(message(cv::Mat(8, 8, CV_16UC1, cv::Scalar(1)), square).find("mask must be CV_8UC1"), std::string::npos);
 }
 
 }  // namespace

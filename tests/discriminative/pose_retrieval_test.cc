@@ -2,10 +2,13 @@
 // the labelling accuracy and tip error on rendered sequences with the estimated palm frame.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <cmath>
 #include <random>
 
 #include <opencv2/imgproc.hpp>
 
+#include "discriminative/hand_segmentation.h"
 #include "discriminative/palm_frame.h"
 #include "discriminative/pose_retrieval.h"
 #include "handtrack/error.h"
@@ -182,6 +185,75 @@ TEST(PoseRetrievalTest, CoverageTestLabelsMoreFramesRight) {
               free_right, frames, coverage_right);
   EXPECT_GE(coverage_right, free_right + 5);
   EXPECT_GE(coverage_right, 0.95 * frames);
+}
+
+// The palm search spares the look-ups of pairs that cannot pass the early rejection in a shifted
+// frame (UnshiftedDistances). Its result must be the one of testing each shifted frame on its own
+// (palm_search_mm = 0) and keeping the best by Retrieve's rule: same labels, distance and pose,
+// and the same hypotheses counted. Candidates: the visible true tips (3 mm noise) and a false one
+// 30 mm beside the first, on rendered fingerwave frames with the estimated palm frame and the
+// free-space test (the coverage test's samples are drawn in the unshifted frame only).
+TEST(PoseRetrievalTest, PalmSearchEqualsEachShiftOnItsOwn) {
+  const HandModel model = DefaultHandModel();
+  const FingerDatabases dbs = FingerDatabases::Build(model);
+  const PoseRetrieval search(model, dbs);
+  RetrievalOptions single_options;
+  single_options.palm_search_mm = 0;
+  const PoseRetrieval single(model, dbs, single_options);
+  const Camera camera = testing::DepthOnlyRig().cameras[0];
+  const double step = search.options().palm_search_step_mm;
+  std::mt19937 rng(5);
+  std::normal_distribution<double> noise(0.0, 3.0);
+  PalmFrameEstimator estimator(PalmFrameOptionsForModel(model));
+  int compared = 0, labelled = 0;
+  for (const auto& f : testing::RenderMotion(model, MotionKind::kFingerWave, 20, /*seed=*/7)) {
+    const auto seg = SegmentHand(f.depth_mm, camera);
+    const auto palm = seg ? estimator.Estimate(*seg, f.depth_mm, camera) : std::nullopt;
+    if (!palm) continue;
+    std::vector<Eigen::Vector3d> candidates;
+    for (int k = 0; k < kNumFingers; ++k) {
+      if (!f.tip_visible[k]) continue;
+      candidates.push_back(f.sites[k] + Eigen::Vector3d(noise(rng), noise(rng), noise(rng)));
+    }
+    if (candidates.empty()) continue;
+    candidates.push_back(candidates[0] + 30.0 * palm->x_axis());
+    const DepthEvidence depth{&f.depth_mm, &camera};
+    const RetrievalResult r = search.Retrieve(candidates, *palm, depth);
+
+    RetrievalResult best;
+    double best_shift = 0;
+    long hypotheses = 0;
+    const auto count = [](const RetrievalResult& x) {
+      return std::count_if(x.labels.begin(), x.labels.end(), [](int l) { return l >= 0; });
+    };
+    for (int i = -1; i <= 1; ++i) {
+      for (int j = -1; j <= 1; ++j) {
+        PalmFrame shifted = *palm;
+        shifted.origin += i * step * palm->x_axis() + j * step * palm->finger_axis();
+        const RetrievalResult s = single.Retrieve(candidates, shifted, depth);
+        hypotheses += s.hypotheses;
+        if (!s.valid) continue;
+        const double shift = std::hypot(i, j);
+        if (!best.valid || s.distance < best.distance - 1e-9 ||
+            (s.distance < best.distance + 1e-9 &&
+             (count(s) > count(best) || (count(s) == count(best) && shift < best_shift)))) {
+          best = s;
+          best_shift = shift;
+        }
+      }
+    }
+    ASSERT_EQ(r.valid, best.valid);
+    EXPECT_EQ(r.hypotheses, hypotheses);
+    if (!r.valid) continue;
+    EXPECT_EQ(r.labels, best.labels);
+    EXPECT_DOUBLE_EQ(r.distance, best.distance);
+    EXPECT_LT((r.pose - best.pose).cwiseAbs().maxCoeff(), 1e-9);
+    ++compared;
+    labelled += static_cast<int>(count(r));
+  }
+  std::printf("%d frames compared, %d candidates labelled\n", compared, labelled);
+  EXPECT_GE(compared, 15);
+  EXPECT_GE(labelled, 3 * compared);
 }
 
 // The default hand, its databases and retrieval, and one rendered frame of an open hand (abdadd,
