@@ -192,11 +192,46 @@ float SumOfTrees(float bias, const std::vector<RankerTree>& trees, const RankerF
   return s;
 }
 
+// The same for several feature vectors, tree by tree; each vector's sum is still in tree order.
+// The features are laid out feature by feature (x[f * n + k]) so that a tree's loop over the
+// vectors reads consecutive floats and runs without branches (vectorised).
+std::vector<float> SumsOfTrees(float bias, const std::vector<RankerTree>& trees, const std::vector<RankerFeatures>& xs) {
+  const size_t n = xs.size();
+  std::vector<float> x(n * kNumRankerFeatures);
+  for (size_t k = 0; k < n; ++k) {
+    for (int f = 0; f < kNumRankerFeatures; ++f) x[f * n + k] = xs[k][f];
+  }
+  std::vector<float> s(n, bias);
+  for (const RankerTree& t : trees) {
+    const float* root = &x[t.feature * n];
+    const float* left = &x[t.child_feature[0] * n];
+    const float* right = &x[t.child_feature[1] * n];
+    const float root_threshold = t.threshold, left_threshold = t.child_threshold[0],
+                right_threshold = t.child_threshold[1];
+    const float ll = t.leaf[0], lr = t.leaf[1], rl = t.leaf[2], rr = t.leaf[3];
+    for (size_t k = 0; k < n; ++k) {
+      const bool side = root[k] > root_threshold;
+      const float leaf_left = left[k] > left_threshold ? lr : ll;
+      const float leaf_right = right[k] > right_threshold ? rr : rl;
+      s[k] += side ? leaf_right : leaf_left;
+    }
+  }
+  return s;
+}
+
 }  // namespace
 
 float CandidateRanker::Score(const RankerFeatures& x) const { return SumOfTrees(bias, trees, x); }
 
+std::vector<float> CandidateRanker::Scores(const std::vector<RankerFeatures>& xs) const {
+  return SumsOfTrees(bias, trees, xs);
+}
+
 float TipDepthRegressor::Offset(const RankerFeatures& x) const { return SumOfTrees(bias, trees, x); }
+
+std::vector<float> TipDepthRegressor::Offsets(const std::vector<RankerFeatures>& xs) const {
+  return SumsOfTrees(bias, trees, xs);
+}
 
 namespace {
 

@@ -130,6 +130,9 @@ struct CandidateRanker {
   float threshold = 0;                     // a candidate scoring above it is kept
   bool empty() const { return trees.empty(); }
   float Score(const RankerFeatures& x) const;
+  // Score of each of `xs`, the same sums: each tree is read once for all of them (1600 trees are
+  // 64 KB, more than a core's first-level cache).
+  std::vector<float> Scores(const std::vector<RankerFeatures>& xs) const;
 };
 
 // Where the fingertip site lies behind the surface under a candidate, mm: boosted regression
@@ -141,6 +144,7 @@ struct TipDepthRegressor {
   float bias = 0;
   bool empty() const { return trees.empty(); }
   float Offset(const RankerFeatures& x) const;
+  std::vector<float> Offsets(const std::vector<RankerFeatures>& xs) const;  // as Scores
 };
 
 struct RankerTrainingOptions {

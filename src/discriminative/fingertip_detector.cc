@@ -287,18 +287,27 @@ std::vector<FingertipCandidate> RankCandidates(const CandidateRanker& ranker, co
     return a.svm_score > b.svm_score;
   });
   std::vector<FingertipCandidate> out;
+  std::vector<RankerFeatures> features;
   for (FingertipCandidate& c : candidates) {
     const double d = (c.position_mm - palm_centre_mm).norm();
     if (d < palm.min_mm || d > palm.max_mm) continue;
-    if (ranker.empty() && tip_depth.empty()) {
-      c.score = c.svm_score;
-    } else {
-      const RankerFeatures f = CandidateFeatures(depth_mm, hand_mask, camera, c, palm_centre_mm, tip_depth_offset_mm,
-                                                 static_cast<int>(out.size()));
-      c.score = ranker.empty() ? c.svm_score : ranker.Score(f);
-      if (!tip_depth.empty()) c.position_mm = PlaceAtTipDepth(camera, c, tip_depth_offset_mm, tip_depth.Offset(f));
+    c.score = c.svm_score;
+    if (!ranker.empty() || !tip_depth.empty()) {
+      features.push_back(CandidateFeatures(depth_mm, hand_mask, camera, c, palm_centre_mm, tip_depth_offset_mm,
+                                           static_cast<int>(out.size())));
     }
     out.push_back(c);
+  }
+  // All candidates' trees at once (CandidateRanker::Scores).
+  if (!ranker.empty()) {
+    const std::vector<float> scores = ranker.Scores(features);
+    for (size_t k = 0; k < out.size(); ++k) out[k].score = scores[k];
+  }
+  if (!tip_depth.empty()) {
+    const std::vector<float> offsets = tip_depth.Offsets(features);
+    for (size_t k = 0; k < out.size(); ++k) {
+      out[k].position_mm = PlaceAtTipDepth(camera, out[k], tip_depth_offset_mm, offsets[k]);
+    }
   }
   out.erase(std::remove_if(out.begin(), out.end(), [&](const FingertipCandidate& c) { return !(c.score > min_score); }),
             out.end());

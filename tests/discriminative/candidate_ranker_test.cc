@@ -178,6 +178,22 @@ TEST(CandidateRanker, LearnsATwoFeatureRuleDeterministically) {
   EXPECT_GE(right, 0.97 * n) << right << " of " << n;
   // The first split is on one of the rule's two features.
   EXPECT_TRUE(a.trees[0].feature == kHand14 || a.trees[0].feature == kPalmDistance) << a.trees[0].feature;
+  // Scoring many at once (tree by tree) gives each one's Score exactly, as the regressor's
+  // Offsets give its Offset.
+  std::vector<RankerFeatures> many(37);
+  for (RankerFeatures& s : many) sample(&s);
+  const std::vector<float> scores = a.Scores(many);
+  TipDepthRegressor regressor;
+  regressor.trees = a.trees;
+  regressor.bias = 3.5f;
+  const std::vector<float> offsets = regressor.Offsets(many);
+  ASSERT_EQ(scores.size(), many.size());
+  ASSERT_EQ(offsets.size(), many.size());
+  for (size_t k = 0; k < many.size(); ++k) {
+    EXPECT_EQ(scores[k], a.Score(many[k])) << k;
+    EXPECT_EQ(offsets[k], regressor.Offset(many[k])) << k;
+  }
+  EXPECT_TRUE(a.Scores({}).empty());
 }
 
 // A score is the bias plus one leaf per tree, chosen by the tree's two splits.
