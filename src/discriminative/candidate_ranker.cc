@@ -37,48 +37,79 @@ float HandDepthAt(const cv::Mat& depth_mm, const cv::Mat& hand_mask, double x, d
   return HandDepthAt(depth_mm, hand_mask, static_cast<int>(std::lround(x)), static_cast<int>(std::lround(y)));
 }
 
+// The largest s >= 0 with s^2 <= rest, or -1 when rest < 0: the half-width of a disc's row.
+int RowSpan(double rest) {
+  if (rest < 0) return -1;
+  int s = static_cast<int>(std::sqrt(rest));
+  while (static_cast<double>(s) * s > rest) --s;
+  while (static_cast<double>(s + 1) * (s + 1) <= rest) ++s;
+  return s;
+}
+
+// The smallest a >= 0 with a^2 >= rest: where a ring's row starts.
+int RowStart(double rest) {
+  if (rest <= 0) return 0;
+  int a = static_cast<int>(std::ceil(std::sqrt(rest)));
+  while (a > 0 && static_cast<double>(a - 1) * (a - 1) >= rest) --a;
+  while (static_cast<double>(a) * a < rest) ++a;
+  return a;
+}
+
 Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv::Point2d& centre,
                      const std::vector<double>& radii_px, double surface_mm,
                      std::pair<double, double> ring_px = {1.0, 0.0}) {
   const int cx = static_cast<int>(std::lround(centre.x)), cy = static_cast<int>(std::lround(centre.y));
   // A disc holds the pixels within its radius, at least the centre's four neighbours.
-  std::vector<double> r2(radii_px.size());
+  const size_t discs = radii_px.size();
+  std::vector<double> r2(discs);
   int reach = static_cast<int>(std::max(0.0, ring_px.second));
-  for (size_t k = 0; k < radii_px.size(); ++k) {
+  for (size_t k = 0; k < discs; ++k) {
     r2[k] = std::max(1.0, radii_px[k] * radii_px[k]);
     reach = std::max(reach, std::max(1, static_cast<int>(radii_px[k])));
   }
   const double ring_lo = ring_px.first * ring_px.first, ring_hi = ring_px.second * ring_px.second;
-  // No pixel farther than this counts for a disc or the ring.
-  const double r2_max = std::max(ring_hi, *std::max_element(r2.begin(), r2.end()));
-  std::vector<int> all(radii_px.size(), 0), hand(radii_px.size(), 0), near(radii_px.size(), 0);
+  std::vector<int> all(discs, 0), hand(discs, 0), near(discs, 0), span(discs);
+  // Per row: the hand depth of each pixel (0: not hand, off the image included) and the counts of
+  // hand and near pixels left of it, so that a disc's row is two look-ups.
+  std::vector<float> z(2 * reach + 1);
+  std::vector<int> hand_before(2 * reach + 2), near_before(2 * reach + 2);
   Neighbourhood n;
   for (int dy = -reach; dy <= reach; ++dy) {
-    const double rest = r2_max - dy * dy;
-    if (rest < 0) continue;
-    // The row's pixels within r2_max; off the image they count as not hand.
-    const int span = std::min(reach, static_cast<int>(std::sqrt(rest)));
+    const double dy2 = static_cast<double>(dy) * dy;
+    int widest = -1;
+    for (size_t k = 0; k < discs; ++k) widest = std::max(widest, span[k] = RowSpan(r2[k] - dy2));
+    const int ring_end = ring_lo <= ring_hi ? RowSpan(ring_hi - dy2) : -1;
+    widest = std::min(reach, std::max(widest, ring_end));
+    if (widest < 0) continue;
     const int y = cy + dy;
     const bool row_on_image = y >= 0 && y < depth_mm.rows;
     const float* depth_row = row_on_image ? depth_mm.ptr<float>(y) : nullptr;
     const uint8_t* mask_row = row_on_image ? hand_mask.ptr<uint8_t>(y) : nullptr;
-    for (int dx = -span; dx <= span; ++dx) {
-      const double d2 = dx * dx + dy * dy;
-      const int x = cx + dx;
-      const float z = row_on_image && x >= 0 && x < depth_mm.cols && mask_row[x] != 0 && depth_row[x] > 0.f
-                          ? depth_row[x] : 0.f;  // HandDepthAt
-      const bool is_hand = z > 0.f;
-      const bool is_near = is_hand && std::abs(z - surface_mm) < kNearSurfaceMm;
-      for (size_t k = 0; k < radii_px.size(); ++k) {
-        if (d2 > r2[k]) continue;
-        ++all[k];
-        hand[k] += is_hand ? 1 : 0;
-        near[k] += is_near ? 1 : 0;
+    for (int i = 0; i <= 2 * widest; ++i) {
+      const int x = cx - widest + i;
+      const float d = row_on_image && x >= 0 && x < depth_mm.cols && mask_row[x] != 0 ? depth_row[x] : 0.f;
+      z[i] = d > 0.f ? d : 0.f;  // HandDepthAt
+      const bool is_hand = z[i] > 0.f;
+      const bool is_near = is_hand && std::abs(z[i] - surface_mm) < kNearSurfaceMm;
+      hand_before[i + 1] = hand_before[i] + (is_hand ? 1 : 0);
+      near_before[i + 1] = near_before[i] + (is_near ? 1 : 0);
+    }
+    for (size_t k = 0; k < discs; ++k) {
+      if (span[k] < 0) continue;
+      const int first = widest - span[k], end = widest + span[k] + 1;  // columns of z
+      all[k] += end - first;
+      hand[k] += hand_before[end] - hand_before[first];
+      near[k] += near_before[end] - near_before[first];
+    }
+    // The ring's pixels of this row, |dx| in [start, ring_end], on both sides.
+    for (int a = RowStart(ring_lo - dy2); a <= std::min(ring_end, widest); ++a) {
+      for (int i : {widest - a, widest + a}) {
+        if (z[i] > 0.f) n.ring.push_back(z[i]);
+        if (a == 0) break;
       }
-      if (is_hand && d2 >= ring_lo && d2 <= ring_hi) n.ring.push_back(z);
     }
   }
-  for (size_t k = 0; k < radii_px.size(); ++k) {
+  for (size_t k = 0; k < discs; ++k) {
     n.discs.push_back({static_cast<float>(hand[k]) / all[k], static_cast<float>(near[k]) / all[k]});
   }
   return n;
