@@ -77,7 +77,10 @@ Neighbourhood Survey(const cv::Mat& depth_mm, const cv::Mat& hand_mask, const cv
   for (int dy = -reach; dy <= reach; ++dy) {
     const double dy2 = static_cast<double>(dy) * dy;
     int widest = -1;
-    for (size_t k = 0; k < discs; ++k) widest = std::max(widest, span[k] = RowSpan(r2[k] - dy2));
+    for (size_t k = 0; k < discs; ++k) {
+      span[k] = std::min(reach, RowSpan(r2[k] - dy2));  // reach holds every disc; min() says so
+      widest = std::max(widest, span[k]);
+    }
     const int ring_end = ring_lo <= ring_hi ? RowSpan(ring_hi - dy2) : -1;
     widest = std::min(reach, std::max(widest, ring_end));
     if (widest < 0) continue;

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <limits>
 #include <string>
 
 #include <opencv2/imgproc.hpp>
@@ -105,7 +106,7 @@ std::optional<HandSegment> SegmentHand(const cv::Mat& depth_mm, const Camera& ca
   // when it is not above this.
   const double band_end = near + options.depth_band_mm;
   float far = static_cast<float>(band_end);
-  if (far > band_end) far = std::nextafter(far, 0.f);
+  if (far > band_end) far = std::nextafter(far, -std::numeric_limits<float>::infinity());
   for (int v = 0; v < depth_mm.rows; ++v) {
     const float* d = depth_mm.ptr<float>(v);
     uint8_t* m = mask.ptr<uint8_t>(v);
