@@ -1,13 +1,15 @@
 // The discriminative stage (paper Section 5) per frame on one 320x240 synthetic depth frame of the
 // default rig (default sensor noise, forearm and background): the whole stage (segmentation, palm
-// frame, HOG + SVM on the CPU path, palm filter, retrieval), the stage without the detector, and
-// the hypothesis testing alone (5 candidates). Per-step milliseconds are reported as counters.
+// frame, HOG + SVM on the CPU path, palm filter, retrieval), the same over 150 frames of three
+// rendered motions, the stage without the detector, and the hypothesis testing alone (5
+// candidates). Per-step milliseconds are reported as counters.
 //
 // The whole stage uses the shipped detector model (config/fingertip_detector.yaml), or
 // $HANDTRACK_DETECTOR_MODEL (a file written by `handtrack train-detector --out FILE`) when set.
 // Run: build/bench/discriminative_bench --benchmark_out=disc.json --benchmark_out_format=json
 #include <benchmark/benchmark.h>
 
+#include <algorithm>
 #include <cstdlib>
 #include <memory>
 #include <random>
@@ -16,6 +18,7 @@
 #include "model/kinematics.h"
 #include "model/model_io.h"
 #include "render/renderer.h"
+#include "synth/motions.h"
 #include "rig/rig.h"
 
 namespace handtrack {
@@ -82,12 +85,16 @@ void Accumulate(const DiscriminativeTimes& t, DiscriminativeTimes* sum) {
   sum->total_ms += t.total_ms;
 }
 
+// The shipped detector model, or $HANDTRACK_DETECTOR_MODEL's.
+DetectorModel StageDetector() {
+  const char* path = std::getenv("HANDTRACK_DETECTOR_MODEL");
+  return path ? LoadDetectorModel(path) : DefaultDetectorModel();
+}
+
 // The whole stage, CPU path, with the trained detector.
 void RunStage(benchmark::State& state, const DiscriminativeOptions& options) {
-  const char* path = std::getenv("HANDTRACK_DETECTOR_MODEL");
   const BenchScene& s = Scene();
-  DiscriminativeEstimator estimator(s.model, path ? LoadDetectorModel(path) : DefaultDetectorModel(),
-                                    options, Backend::kCpu, nullptr);
+  DiscriminativeEstimator estimator(s.model, StageDetector(), options, Backend::kCpu, nullptr);
   DiscriminativeTimes sum;
   int n = 0, candidates = 0, labelled = 0;
   for (auto _ : state) {
@@ -105,6 +112,53 @@ void RunStage(benchmark::State& state, const DiscriminativeOptions& options) {
 
 void BM_DiscriminativeStage(benchmark::State& state) { RunStage(state, DiscriminativeOptions()); }
 BENCHMARK(BM_DiscriminativeStage)->Unit(benchmark::kMillisecond);
+
+// The whole stage over rendered sequences instead of one frame: 50 frames (every third pose) of
+// each of fingerwave, fingercount and pinch (seed 1, default sensor noise, forearm), in order,
+// the palm frame's filter reset at each sequence's start; one iteration is one frame, after one
+// untimed pass over all of them. The counters are the steps' means per frame and worst_ms the
+// slowest frame.
+struct BenchSequences {
+  std::vector<cv::Mat> depth;  // CV_16UC1
+  static constexpr int kFramesPerMotion = 50;
+  BenchSequences() {
+    const BenchScene& s = Scene();
+    const Renderer renderer(s.model, s.rig, RenderOptions(), 1);
+    for (MotionKind kind : {MotionKind::kFingerWave, MotionKind::kFingerCount, MotionKind::kPinch}) {
+      MotionOptions options;
+      options.frames = 3 * kFramesPerMotion;
+      const std::vector<Pose> poses = GenerateMotion(kind, s.model, options);
+      for (int i = 0; i < options.frames; i += 3) depth.push_back(renderer.Render(poses[i], i).depth);
+    }
+  }
+};
+
+void BM_DiscriminativeStageOverSequences(benchmark::State& state) {
+  static const BenchSequences sequences;
+  const BenchScene& s = Scene();
+  DiscriminativeEstimator estimator(s.model, StageDetector(), DiscriminativeOptions(), Backend::kCpu, nullptr);
+  // One untimed pass first: the first frames of a new estimator pay for allocations and cold
+  // caches (28 ms for the very first), which worst_ms is not about.
+  for (size_t frame = 0; frame < sequences.depth.size(); ++frame) {
+    if (frame % BenchSequences::kFramesPerMotion == 0) estimator.Reset();
+    estimator.Estimate(sequences.depth[frame], s.camera);
+  }
+  DiscriminativeTimes sum;
+  int n = 0;
+  double worst = 0;
+  for (auto _ : state) {
+    const int frame = n % static_cast<int>(sequences.depth.size());
+    if (frame % BenchSequences::kFramesPerMotion == 0) estimator.Reset();
+    const DiscriminativeResult r = estimator.Estimate(sequences.depth[frame], s.camera);
+    benchmark::DoNotOptimize(r.retrieval.pose.data());
+    Accumulate(r.times, &sum);
+    worst = std::max(worst, r.times.total_ms);
+    ++n;
+  }
+  Counters(state, sum, n);
+  state.counters["worst_ms"] = worst;
+}
+BENCHMARK(BM_DiscriminativeStageOverSequences)->Unit(benchmark::kMillisecond);
 
 // The same without the retrieval's coverage test: what the test costs.
 void BM_StageWithoutCoverageTest(benchmark::State& state) {
