@@ -152,6 +152,8 @@ class CpuHogScorer final : public HogScorer {
   Backend backend() const override { return Backend::kCpu; }
 
  private:
+  using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>;
+
   // Per pixel: the two bins and their magnitude-weighted votes (OpenCV's computeGradient). A row
   // at a time: its differences, then magnitudes and angles, then bins, each loop free of
   // branches and border tests so that it vectorises.
@@ -322,7 +324,6 @@ class CpuHogScorer final : public HogScorer {
   std::vector<float> votes_;
   std::vector<uint8_t> bins_;
   std::vector<float> dx_, dy_, lower_bin_;  // one row's differences and unwrapped bins (Gradients)
-  using Matrix = Eigen::Matrix<float, Eigen::Dynamic, Eigen::Dynamic>;
   std::vector<int> voting_blocks_;        // blocks with a vote, in index order (ScoreLevel)
   Matrix voting_, voting_sums_, block_sums_;  // WindowScores
   std::vector<uint8_t> cell_has_votes_;

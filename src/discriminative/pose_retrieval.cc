@@ -95,7 +95,7 @@ bool HasDepth(const DepthEvidence& depth) {
 double PoseRetrieval::FreeSpaceCost(int f, int entry, const PalmFrame& palm,
                                     const DepthEvidence& depth) const {
   if (!HasDepth(depth)) throw Error("pose retrieval: the free-space test needs a depth image and its camera");
-  return FreeSpaceCost(f, entry, ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)), depth);
+  return FreeSpaceCost(f, entry, PalmToWorld(palm), depth);
 }
 
 double PoseRetrieval::FreeSpaceCost(int f, int entry, const Eigen::Affine3d& palm_to_world,
@@ -175,10 +175,13 @@ struct Search {
 
 }  // namespace
 
+Eigen::Affine3d PoseRetrieval::PalmToWorld(const PalmFrame& palm) const {
+  return ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm));
+}
+
 std::vector<Eigen::Vector3d> PoseRetrieval::FingerSamples(const std::vector<Eigen::Vector3f>& hand_points,
                                                         const PalmFrame& palm) const {
-  const Eigen::Affine3d world_to_palm =
-      ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)).inverse();
+  const Eigen::Affine3d world_to_palm = PalmToWorld(palm).inverse();
   std::vector<Eigen::Vector3d> fingers;
   for (const Eigen::Vector3f& point : hand_points) {
     const Eigen::Vector3d world = point.cast<double>();
@@ -200,7 +203,7 @@ std::vector<Eigen::Vector3d> PoseRetrieval::FingerSamples(const std::vector<Eige
 RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& candidates,
                                           const PalmFrame& palm, const DepthEvidence* free_space_depth,
                                           const std::vector<Eigen::Vector3d>& finger_samples,
-                                          const UnshiftedDistances* unshifted) const {
+                                          const UnshiftedMatches* unshifted) const {
   RetrievalResult result;
   const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
   result.labels.assign(candidates.size(), -1);
@@ -225,14 +228,15 @@ RetrievalResult PoseRetrieval::RetrieveAt(const std::vector<Eigen::Vector3d>& ca
   for (int c = 0; c < r; ++c) {
     const Eigen::Vector3d q = world_to_palm * candidates[c];
     for (int f = 0; f < kNumFingers; ++f) {
-      // The slack covers the rounding of the two frames' transforms.
-      if (unshifted != nullptr && unshifted->mm[c][f] - unshifted->shift_mm > options_.mu_mm + 1e-6) {
-        index[c][f] = -1;
-        tip_distance[c][f] = free_space[c][f] = 0;
-        s.nn[c][f] = std::numeric_limits<double>::infinity();
-        continue;
+      FingerDatabase::Match m;
+      if (unshifted != nullptr && unshifted->shift_mm == 0) {
+        m = unshifted->match[c][f];  // this frame's, looked up already
+      } else if (unshifted != nullptr &&
+                 unshifted->match[c][f].distance_mm - unshifted->shift_mm > options_.mu_mm + 1e-6) {
+        m.distance_mm = std::numeric_limits<double>::infinity();  // cannot pass (the slack: rounding)
+      } else {
+        m = databases_->finger(f).Nearest(q);
       }
-      const FingerDatabase::Match m = databases_->finger(f).Nearest(q);
       index[c][f] = m.index;
       tip_distance[c][f] = m.distance_mm;
       free_space[c][f] = 0;
@@ -285,15 +289,15 @@ RetrievalResult PoseRetrieval::Retrieve(const std::vector<Eigen::Vector3d>& cand
           : std::vector<Eigen::Vector3d>();
   const double range = options_.palm_search_mm, step = options_.palm_search_step_mm;
   const int steps = range > 0 && step > 0 ? static_cast<int>(std::floor(range / step + 1e-9)) : 0;
-  UnshiftedDistances unshifted;
+  UnshiftedMatches unshifted;
   if (steps > 0) {
-    const Eigen::Affine3d world_to_palm = ModelPalmToWorld(*model_, GlobalPoseFromPalmFrame(*model_, palm)).inverse();
+    const Eigen::Affine3d world_to_palm = PalmToWorld(palm).inverse();
     const int r = std::min<int>(static_cast<int>(candidates.size()), options_.max_candidates);
     for (int c = 0; c < r; ++c) {
       const Eigen::Vector3d q = world_to_palm * candidates[c];
-      std::array<double, kNumFingers> d;
-      for (int f = 0; f < kNumFingers; ++f) d[f] = databases_->finger(f).Nearest(q).distance_mm;
-      unshifted.mm.push_back(d);
+      std::array<FingerDatabase::Match, kNumFingers> m;
+      for (int f = 0; f < kNumFingers; ++f) m[f] = databases_->finger(f).Nearest(q);
+      unshifted.match.push_back(m);
     }
   }
   RetrievalResult best;

@@ -72,7 +72,7 @@ struct RetrievalOptions {
   // right from 77 % to 83 % with the estimated palm frame and lowers them from 94 % to 91 % with
   // the true one (the shifts let a wrong labelling fit better too). The defaults give 3 x 3
   // shifts; a candidate-finger pair farther than μ plus the shift from the finger's database in
-  // the given frame needs no look-up in the shifted one (UnshiftedDistances).
+  // the given frame needs no look-up in the shifted one (UnshiftedMatches).
   double palm_search_mm = 5.0;
   double palm_search_step_mm = 5.0;
   // Free-space test (with DepthEvidence): a point of the retrieved finger is in free space when
@@ -153,12 +153,12 @@ class PoseRetrieval {
   const RetrievalOptions& options() const { return options_; }
 
  private:
-  // Each candidate's distance to each finger's nearest database tip in the unshifted palm frame,
-  // and how far the frame at hand is shifted from it (mm). A shift of s moves every candidate by s
-  // in the databases' frame, so a pair whose unshifted distance exceeds μ + s is rejected without
-  // a look-up (about half of them on rendered frames).
-  struct UnshiftedDistances {
-    std::vector<std::array<double, kNumFingers>> mm;
+  // Each candidate's nearest database tip of each finger in the unshifted palm frame, and how far
+  // the frame at hand is shifted from it (mm). A shift of s moves every candidate by s in the
+  // databases' frame, so a pair whose unshifted distance exceeds μ + s is rejected without a
+  // look-up (about half of them on rendered frames); the unshifted frame reuses the matches.
+  struct UnshiftedMatches {
+    std::vector<std::array<FingerDatabase::Match, kNumFingers>> match;
     double shift_mm = 0;
   };
   // Hypothesise and test with the palm frame as given; with `free_space_depth` (non-null) every
@@ -167,12 +167,14 @@ class PoseRetrieval {
   RetrievalResult RetrieveAt(const std::vector<Eigen::Vector3d>& candidates, const PalmFrame& palm,
                              const DepthEvidence* free_space_depth,
                              const std::vector<Eigen::Vector3d>& finger_samples,
-                             const UnshiftedDistances* unshifted = nullptr) const;
+                             const UnshiftedMatches* unshifted = nullptr) const;
   // The coverage test's samples: the finger points among `hand_points` for the palm at `palm`.
   std::vector<Eigen::Vector3d> FingerSamples(const std::vector<Eigen::Vector3f>& hand_points,
                                              const PalmFrame& palm) const;
   double FreeSpaceCost(int f, int entry, const Eigen::Affine3d& palm_to_world,
                        const DepthEvidence& depth) const;
+  // The databases' palm frame to the world, for the hand's palm at `palm`.
+  Eigen::Affine3d PalmToWorld(const PalmFrame& palm) const;
 
   const HandModel* model_;
   const FingerDatabases* databases_;
