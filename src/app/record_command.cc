@@ -21,8 +21,8 @@
 namespace handtrack::app {
 namespace {
 
-std::atomic<bool> stop_requested{false};
-void RequestStop(int) { stop_requested = true; }
+std::atomic<int> stop_signal{0};
+void RequestStop(int signal) { stop_signal = signal; }
 
 struct RecordOptions {
   std::string rig;
@@ -113,11 +113,13 @@ void WriteStatsJson(const std::string& path, const CaptureStats& s, int written,
   j["sets_superseded"] = s.sets_superseded;
   j["sets_overflow"] = s.sets_overflow;
   j["sets_incomplete"] = s.sets_incomplete;
+  j["sets_partial"] = s.sets_partial;
   for (size_t i = 0; i < s.cameras.size(); ++i) {
     const CameraCounters& c = s.cameras[i];
     j["cameras"][s.names[i]] = {{"frames", c.frames}, {"failed", c.failed}, {"failed_by_status", c.failed_by_status}, {"underruns", c.underruns},
                                 {"dropped", c.dropped}, {"late", c.late}, {"before_first_set", c.warmup},
-                                {"lost", c.lost}, {"reconnects", c.reconnects}};
+                                {"lost", c.lost}, {"lost_at_s", c.lost_at_s}, {"reconnects", c.reconnects},
+                                {"resent_packets", c.resent_packets}, {"missing_packets", c.missing_packets}};
   }
   std::ofstream out(path);
   out << j.dump(2) << "\n";
@@ -127,6 +129,9 @@ void WriteStatsJson(const std::string& path, const CaptureStats& s, int written,
 int RunRecord(const RecordOptions& o) {
   if (o.frames < 0) throw Error("--frames: must be >= 0");
   if (o.queue < 1) throw Error("--queue: must be >= 1");
+  if (!(o.timeout_s > 0.0)) throw Error("--timeout: must be positive (seconds)");
+  std::signal(SIGINT, RequestStop);
+  std::signal(SIGTERM, RequestStop);
   RigCaptureOptions options = o.capture.ToOptions();
   options.sync.delivery = SyncOptions::Delivery::kEvery;
   options.reconnect_interval_s = 0.0;  // a recording stops at a lost camera (below)
@@ -134,15 +139,13 @@ int RunRecord(const RecordOptions& o) {
   capture.Start();
   DatasetWriter writer;
   writer.Open(o.out, capture.rig(), nullptr, o.force);
-  std::signal(SIGINT, RequestStop);
-  std::signal(SIGTERM, RequestStop);
   uint64_t refused = 0;
   int offered = 0;
   std::string fault;
   auto last_set = std::chrono::steady_clock::now();
   {
     FrameWriter thread(&writer, o.queue);
-    while (!stop_requested && (o.frames == 0 || offered < o.frames)) {
+    while (stop_signal == 0 && (o.frames == 0 || offered < o.frames)) {
       for (const std::string& e : capture.TakeEvents()) {
         std::cerr << "handtrack: " << e << "\n";
         if (fault.empty() && e.find(" lost") != std::string::npos) fault = e;
@@ -167,11 +170,18 @@ int RunRecord(const RecordOptions& o) {
     const int written = thread.written();
     const CaptureStats stats = capture.stats();
     capture.Stop();
+    for (const std::string& e : capture.TakeEvents()) std::cerr << "handtrack: " << e << "\n";
+    for (const std::string& c : capture.left_closing()) {
+      std::cerr << "handtrack: " << c << " had not let go within " << options.stop_timeout_s
+                << " s of the stop; not waited for\n";
+    }
     writer.Finish();
     if (!o.stats.empty()) WriteStatsJson(o.stats, stats, written, refused);
     uint64_t lost = refused + stats.sets_overflow + stats.sets_incomplete;
     for (const CameraCounters& c : stats.cameras) lost += c.failed + c.underruns;
-    std::cout << "recorded " << written << " frames to " << o.out << "\n" << FormatCaptureStats(stats);
+    std::cout << "recorded " << written << " frames to " << o.out
+              << (stop_signal == SIGINT ? " (stopped by SIGINT)" : stop_signal == SIGTERM ? " (stopped by SIGTERM)" : "")
+              << "\n" << FormatCaptureStats(stats);
     if (refused > 0) std::cout << "  writer: " << refused << " sets refused (queue of " << o.queue << " full)\n";
     if (lost > 0) {
       std::cerr << "handtrack: warning: " << lost << " frame sets or images were lost during the recording "
@@ -195,10 +205,11 @@ void AddRecordCommand(CLI::App& app, Run* run) {
                 "and reported; a camera lost mid-way stops the recording with an error naming it");
   cmd->add_option("--rig", o->rig, "Rig file whose cameras have `source:` blocks (e.g. from serve-fake)")->required();
   cmd->add_option("--out", o->out, "Dataset directory to write")->required();
-  cmd->add_option("--frames", o->frames, "Stop after N frame sets (default 0: until SIGINT/SIGTERM)");
+  cmd->add_option("--frames", o->frames,
+                  "Stop after N frame sets (default 0: until SIGINT/SIGTERM, which stop within 2 s, exit 0)");
   cmd->add_flag("--force", o->force, "Replace the dataset entries of an existing directory");
   cmd->add_option("--queue", o->queue, "Frame sets the writer may have waiting")->capture_default_str();
-  cmd->add_option("--timeout", o->timeout_s, "Give up when no complete set comes for this long (s)")
+  cmd->add_option("--timeout", o->timeout_s, "Give up when no complete set comes for this long (s, > 0)")
       ->capture_default_str();
   cmd->add_option("--stats", o->stats, "Write the per-camera counters as JSON");
   AddCaptureFlags(cmd, &o->capture);

@@ -79,6 +79,36 @@ const char* StatusName(ArvBufferStatus status) {
   }
 }
 
+// The GigE Vision bootstrap register GVCP Capability (0x0934) and its PACKETRESEND bit (bit 29,
+// counted from the most significant bit as the standard counts).
+constexpr guint64 kGvcpCapabilityRegister = 0x0934;
+constexpr guint32 kGvcpCapabilityPacketResend = 1u << 2;
+
+bool CanResendPackets(ArvDevice* device) {
+  guint32 capability = 0;
+  GError* error = nullptr;
+  if (!arv_device_read_register(device, kGvcpCapabilityRegister, &capability, &error)) {
+    if (error != nullptr) g_error_free(error);
+    return false;
+  }
+  return (capability & kGvcpCapabilityPacketResend) != 0;
+}
+
+// A stream's own counters: underruns, and for GigE Vision the packets resent and missing.
+CameraCounters StreamTotals(ArvStream* stream) {
+  CameraCounters c;
+  guint64 completed = 0, failures = 0, underruns = 0;
+  arv_stream_get_statistics(stream, &completed, &failures, &underruns);
+  c.underruns = underruns;
+  if (ARV_IS_GV_STREAM(stream)) {
+    guint64 resent = 0, missing = 0;
+    arv_gv_stream_get_statistics(ARV_GV_STREAM(stream), &resent, &missing);
+    c.resent_packets = resent;
+    c.missing_packets = missing;
+  }
+  return c;
+}
+
 }  // namespace
 
 std::string DefaultPixelFormat(CameraKind kind) { return kind == CameraKind::kDepth ? "Mono16" : "RGB8"; }
@@ -195,18 +225,24 @@ void AravisCamera::Start() {
   if (stream_ == nullptr) throw Error(Label() + ": cannot open the stream (" + TakeMessage(error) + ")");
   const CameraSource& s = camera_.source_options;
   if (ARV_IS_GV_STREAM(stream_)) {
-    // Fixed receive buffer and no resend by default: ../shared/notes/aravis.md.
+    // A fixed receive buffer: ../shared/notes/aravis.md.
     if (s.socket_buffer_bytes > 0) {
       g_object_set(stream_, "socket-buffer", ARV_GV_STREAM_SOCKET_BUFFER_FIXED, "socket-buffer-size",
                    s.socket_buffer_bytes, nullptr);
     }
+    packet_resend_ = s.packet_resend == PacketResend::kAlways ||
+                     (s.packet_resend == PacketResend::kAuto && CanResendPackets(arv_camera_get_device(arv_camera_)));
     g_object_set(stream_, "packet-resend",
-                 s.packet_resend ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS : ARV_GV_STREAM_PACKET_RESEND_NEVER, nullptr);
+                 packet_resend_ ? ARV_GV_STREAM_PACKET_RESEND_ALWAYS : ARV_GV_STREAM_PACKET_RESEND_NEVER, nullptr);
     if (s.socket_buffer_bytes > 0) SizeStreamSocket(arv_gv_stream_get_port(ARV_GV_STREAM(stream_)), s.socket_buffer_bytes);
   }
   const guint payload = arv_camera_get_payload(arv_camera_, &error);
   if (error != nullptr) throw Error(Label() + ": cannot read the payload size (" + TakeMessage(error) + ")");
   for (int i = 0; i < kStreamBuffers; ++i) arv_stream_push_buffer(stream_, arv_buffer_new(payload, nullptr));
+  {
+    std::lock_guard lock(counters_mutex_);
+    stats_stream_ = stream_;
+  }
   last_frame_ns_ = SteadyNowNs();
   arv_camera_start_acquisition(arv_camera_, &error);
   if (error != nullptr) throw Error(Label() + ": cannot start acquisition (" + TakeMessage(error) + ")");
@@ -221,11 +257,13 @@ void AravisCamera::Close() {
     arv_camera_stop_acquisition(arv_camera_, nullptr);
   }
   if (stream_ != nullptr) {
-    guint64 completed = 0, failures = 0, underruns = 0;
-    arv_stream_get_statistics(stream_, &completed, &failures, &underruns);
     {
       std::lock_guard lock(counters_mutex_);
-      underruns_closed_ += underruns;
+      const CameraCounters totals = StreamTotals(stream_);
+      underruns_closed_ += totals.underruns;
+      resent_closed_ += totals.resent_packets;
+      missing_closed_ += totals.missing_packets;
+      stats_stream_ = nullptr;
     }
     g_object_unref(stream_);  // joins the stream thread
     stream_ = nullptr;
@@ -305,19 +343,18 @@ void AravisCamera::HandleBuffer(ArvBuffer* /*done*/) {
 CameraCounters AravisCamera::counters() const {
   std::lock_guard lock(counters_mutex_);
   CameraCounters c = counters_;
-  c.underruns = underruns_closed_;
-  if (stream_ != nullptr) {
-    guint64 completed = 0, failures = 0, underruns = 0;
-    arv_stream_get_statistics(stream_, &completed, &failures, &underruns);
-    c.underruns += underruns;
-  }
+  const CameraCounters open = stats_stream_ != nullptr ? StreamTotals(stats_stream_) : CameraCounters();
+  c.underruns = underruns_closed_ + open.underruns;
+  c.resent_packets = resent_closed_ + open.resent_packets;
+  c.missing_packets = missing_closed_ + open.missing_packets;
   return c;
 }
 
 std::string AravisCamera::StreamStatistics() const {
-  if (stream_ == nullptr) return "no stream";
+  std::lock_guard lock(counters_mutex_);
+  if (stats_stream_ == nullptr) return "no stream";
   guint64 completed = 0, failures = 0, underruns = 0;
-  arv_stream_get_statistics(stream_, &completed, &failures, &underruns);
+  arv_stream_get_statistics(stats_stream_, &completed, &failures, &underruns);
   return "completed " + std::to_string(completed) + ", failures " + std::to_string(failures) +
          ", underruns " + std::to_string(underruns);
 }

@@ -33,7 +33,8 @@ class AravisCamera {
   void Open();
   // Creates the stream, queues buffers and starts acquisition.
   void Start();
-  // Stops acquisition and releases the stream and the camera (safe to call twice).
+  // Stops acquisition and releases the stream and the camera (safe to call twice). May block for
+  // seconds on a camera that stopped answering; counters() stays safe to call meanwhile.
   void Close();
   // Sends TriggerSoftware (TriggerMode::kSoftware).
   void SoftwareTrigger();
@@ -46,8 +47,11 @@ class AravisCamera {
   // Millimetres per depth unit: the camera's scale feature when the rig names one, else the
   // rig's depth_unit_mm.
   double depth_unit_mm() const { return depth_unit_mm_; }
-  // frames, failed, failed_by_status (the synchroniser adds the rest).
+  // frames, failed, failed_by_status, underruns, resent and missing packets (the synchroniser adds
+  // the rest). Safe to call from any thread, also while another thread closes the camera.
   CameraCounters counters() const;
+  // Whether the open stream asks for resends (PacketResend::kAuto resolved against the camera).
+  bool packet_resend() const { return packet_resend_; }
   // Aravis's own stream statistics (completed, failures, underruns), for --stats.
   std::string StreamStatistics() const;
 
@@ -66,9 +70,13 @@ class AravisCamera {
   double depth_unit_mm_ = 1.0;
   std::atomic<bool> control_lost_{false};
   std::atomic<int64_t> last_frame_ns_{0};
-  mutable std::mutex counters_mutex_;
+  bool packet_resend_ = false;
+  mutable std::mutex counters_mutex_;  // counters_, the closed streams' totals and stats_stream_
   CameraCounters counters_;
-  uint64_t underruns_closed_ = 0;  // underruns of streams already closed (reconnects)
+  ArvStream* stats_stream_ = nullptr;  // stream_ while its statistics may be read
+  uint64_t underruns_closed_ = 0;  // totals of streams already closed (reconnects)
+  uint64_t resent_closed_ = 0;
+  uint64_t missing_closed_ = 0;
 };
 
 // The pixel format a camera of `kind` delivers when the rig does not say (RGB8 / Mono16), and

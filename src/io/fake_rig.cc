@@ -296,7 +296,6 @@ void FakeRig::StartFakes(const FakeRigOptions& o) {
     s.pixel_format = cam.kind == CameraKind::kDepth ? "Mono16" : "RGB8";
     s.frame_rate = o.fps;
     s.packet_size = o.packet_size;
-    s.packet_resend = false;
   }
 }
 

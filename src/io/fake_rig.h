@@ -44,7 +44,8 @@ class FakeRig {
   FakeRig& operator=(const FakeRig&) = delete;
 
   // The dataset's rig with each camera's `source:` block opening its fake (address, pixel
-  // format, region, frame rate, packet size, no resend).
+  // format, region, frame rate, packet size; packet resend left to the camera, see
+  // docs/live-capture.md).
   const Rig& rig() const { return rig_; }
   int frame_count() const { return static_cast<int>(frames_.size()); }
   // Withdraws camera `index`'s control channel, as a camera that drops its client would.

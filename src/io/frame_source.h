@@ -35,7 +35,11 @@ struct CameraCounters {
   uint64_t late = 0;      // images older than the last delivered set
   uint64_t warmup = 0;    // images before the first complete set (cameras starting one by one)
   uint64_t lost = 0;      // disconnections (control lost, or no frame for frame_timeout_s)
+  std::vector<double> lost_at_s;  // when each of the first kMaxLossTimes losses happened (s after Start)
   uint64_t reconnects = 0;
+  uint64_t resent_packets = 0;   // GigE Vision packets the camera resent on request
+  uint64_t missing_packets = 0;  // GigE Vision packets that never arrived (resend asked or not)
+  static constexpr size_t kMaxLossTimes = 16;
   bool active = true;     // false while lost
 };
 
@@ -48,12 +52,15 @@ struct CaptureStats {
   uint64_t sets_superseded = 0;  // newest-set delivery: replaced by a newer set before being taken
   uint64_t sets_overflow = 0;    // every-set delivery: refused because the queue was full
   uint64_t sets_incomplete = 0;  // time slots some cameras delivered and others did not
+  uint64_t sets_partial = 0;     // sets formed without some active RGB camera's image
+                                 // (SyncOptions::partial_sets): tracked on the cameras that delivered
 };
 
 // One synchronised frame set.
 struct LiveFrameSet {
   FrameSet frame;                  // index: the set's sequence number from 0; timestamps in s
-  std::vector<bool> present;       // per rig camera: false for a lost camera
+  std::vector<bool> present;       // per rig camera: false for a lost camera or a missing image
+  bool partial = false;            // some active RGB camera's image is missing (lost packets)
   int64_t newest_host_ns = 0;      // steady_clock arrival of the set's last image (latency origin)
 };
 

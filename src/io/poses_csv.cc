@@ -1,6 +1,11 @@
 #include "io/poses_csv.h"
 
+#include <fcntl.h>
+#include <unistd.h>
+
+#include <cerrno>
 #include <charconv>
+#include <cstring>
 #include <cmath>
 #include <sstream>
 
@@ -212,31 +217,95 @@ std::vector<SiteFrame> ParseHtrack(const std::vector<Line>& lines, const std::st
 
 std::string PosesCsvHeader() { return JoinCells(PoseHeaderCells(true)); }
 
+// Appends one poses-file line (with its newline) for `row`; errors name `path`.
+void AppendPoseRow(const PoseRecord& row, const std::string& path, std::string* out) {
+  *out += std::to_string(row.frame);
+  AppendPose(row.pose, row.frame, path, out);
+  for (int s = 0; s < kNumSites; ++s) {
+    const Eigen::Vector3d& p = row.sites.position[s];
+    if (!row.sites.valid[s]) {
+      *out += ",,,";
+      continue;
+    }
+    if (!p.allFinite()) {
+      throw Error(path + ": frame " + std::to_string(row.frame) + ": site '" + std::string(kSiteNames[s]) +
+                  "' is valid but not finite (not written)");
+    }
+    for (int a = 0; a < 3; ++a) csv::AppendCell(out, csv::FormatDouble(p[a]));
+  }
+  if (row.winner.find_first_of(",\r\n") != std::string::npos) {
+    throw Error(path + ": frame " + std::to_string(row.frame) + ": winner '" + row.winner +
+                "' contains a comma or a line break");
+  }
+  csv::AppendCell(out, row.winner);
+  *out += "\n";
+}
+
 void WritePosesCsv(const std::string& path, const std::vector<PoseRecord>& rows) {
   std::string out = PosesCsvHeader() + "\n";
-  for (const PoseRecord& row : rows) {
-    out += std::to_string(row.frame);
-    AppendPose(row.pose, row.frame, path, &out);
-    for (int s = 0; s < kNumSites; ++s) {
-      const Eigen::Vector3d& p = row.sites.position[s];
-      if (!row.sites.valid[s]) {
-        out += ",,,";
-        continue;
-      }
-      if (!p.allFinite()) {
-        throw Error(path + ": frame " + std::to_string(row.frame) + ": site '" +
-                    std::string(kSiteNames[s]) + "' is valid but not finite (not written)");
-      }
-      for (int a = 0; a < 3; ++a) csv::AppendCell(&out, csv::FormatDouble(p[a]));
-    }
-    if (row.winner.find_first_of(",\r\n") != std::string::npos) {
-      throw Error(path + ": frame " + std::to_string(row.frame) + ": winner '" + row.winner +
-                  "' contains a comma or a line break");
-    }
-    csv::AppendCell(&out, row.winner);
-    out += "\n";
-  }
+  for (const PoseRecord& row : rows) AppendPoseRow(row, path, &out);
   yaml::WriteFileAtomically(path, out);
+}
+
+PosesCsvWriter::PosesCsvWriter(const std::string& path) : path_(path) {
+  fd_ = ::open(path.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
+  if (fd_ < 0) throw Error(path + ": cannot write the poses file (" + std::strerror(errno) + ")");
+  pending_ = PosesCsvHeader() + "\n";
+  Flush();
+}
+
+PosesCsvWriter::~PosesCsvWriter() {
+  try {
+    Close();
+  } catch (const Error&) {
+    // Close() is how a caller learns of a failed write; a destructor cannot report it.
+  }
+}
+
+void PosesCsvWriter::Append(const PoseRecord& row) {
+  if (fd_ < 0) throw Error(path_ + ": the poses file is closed");
+  if (rows_ > 0 && row.frame <= last_frame_) {
+    throw Error(path_ + ": frame " + std::to_string(row.frame) + " after frame " + std::to_string(last_frame_) +
+                " (frame indices must increase)");
+  }
+  AppendPoseRow(row, path_, &pending_);
+  last_frame_ = row.frame;
+  ++rows_;
+}
+
+// Writes the pending lines. A write that fails part-way (a full disk, a file size limit) is cut
+// back to the last complete line, so the file stays a complete poses CSV.
+void PosesCsvWriter::Flush() {
+  if (fd_ < 0 || pending_.empty()) return;
+  size_t done = 0;
+  while (done < pending_.size()) {
+    const ssize_t n = ::write(fd_, pending_.data() + done, pending_.size() - done);
+    if (n < 0 && errno == EINTR) continue;
+    if (n <= 0) {
+      const std::string reason = n < 0 ? std::strerror(errno) : "nothing written";
+      if (::ftruncate(fd_, static_cast<off_t>(flushed_bytes_)) == 0) ::lseek(fd_, 0, SEEK_END);
+      throw Error(path_ + ": cannot write the poses file (" + reason + "); it holds the " +
+                  std::to_string(flushed_rows_) + " rows written before");
+    }
+    done += static_cast<size_t>(n);
+  }
+  flushed_bytes_ += pending_.size();
+  flushed_rows_ = rows_;
+  pending_.clear();
+}
+
+void PosesCsvWriter::Close() {
+  if (fd_ < 0) return;
+  try {
+    Flush();
+  } catch (const Error&) {
+    ::close(fd_);
+    fd_ = -1;
+    throw;
+  }
+  const int fd = fd_;
+  fd_ = -1;
+  if (::close(fd) != 0) throw Error(path_ + ": cannot close the poses file (" + std::strerror(errno) + ")");
 }
 
 std::vector<PoseRecord> ParsePosesCsv(const std::string& text, const std::string& source) {

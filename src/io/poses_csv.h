@@ -31,6 +31,38 @@ std::string PosesCsvHeader();
 // comma or a line break.
 void WritePosesCsv(const std::string& path, const std::vector<PoseRecord>& rows);
 
+// Writes a poses file as tracking goes (a live session): the header at once, then rows as they
+// come, written out by Flush in whole lines, so that after every Flush the file on disk is a
+// complete poses file that ReadPosesCsv reads. A tracker killed between two flushes keeps every
+// row of the earlier one. Memory holds only the rows since the last Flush.
+class PosesCsvWriter {
+ public:
+  // Creates (or truncates) `path` and writes the header. Throws handtrack::Error naming the path.
+  explicit PosesCsvWriter(const std::string& path);
+  ~PosesCsvWriter();  // Close(), its errors dropped: call Close() to see them
+  PosesCsvWriter(const PosesCsvWriter&) = delete;
+  PosesCsvWriter& operator=(const PosesCsvWriter&) = delete;
+
+  // Queues one row; the checks of WritePosesCsv, and frame indices must increase.
+  void Append(const PoseRecord& row);
+  // Writes the queued rows. On a failed write the file is cut back to the rows written before and
+  // handtrack::Error says how many it holds.
+  void Flush();
+  // Flush, then close. Safe to call twice.
+  void Close();
+
+  const std::string& path() const { return path_; }
+  size_t rows() const { return rows_; }                // appended so far
+  size_t flushed_rows() const { return flushed_rows_; }  // on disk
+
+ private:
+  std::string path_;
+  int fd_ = -1;
+  std::string pending_;  // whole lines not yet written
+  size_t rows_ = 0, flushed_rows_ = 0, flushed_bytes_ = 0;
+  int last_frame_ = 0;
+};
+
 // Reads a poses file. Checks the header column by column (an error names the first wrong column),
 // the number of cells on every line, every number (NaN and infinity are errors), that a site has
 // all three coordinates or none, and that frame indices increase. Every error names the file and

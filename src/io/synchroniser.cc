@@ -16,6 +16,10 @@ Synchroniser::Synchroniser(const Rig& rig, const SyncOptions& options)
   active_.assign(rig.cameras.size(), true);
   offset_ns_.assign(rig.cameras.size(), 0);
   has_offset_.assign(rig.cameras.size(), false);
+  last_set_absent_.assign(rig.cameras.size(), false);
+  if (options.partial_sets && !(options.partial_wait_fraction > 0.0)) {
+    throw Error("synchroniser: partial_wait_fraction must be positive");
+  }
   stats_.cameras.resize(rig.cameras.size());
   for (const Camera& c : rig.cameras) stats_.names.push_back(c.name);
 }
@@ -55,7 +59,8 @@ void Synchroniser::Push(CapturedFrame frame) {
   if (c < 0 || c >= static_cast<int>(pending_.size()) || closed_) return;
   CameraCounters& counters = stats_.cameras[c];
   frame.sync_timestamp_ns = SyncTimestamp(frame);
-  if (any_set_ && Stamp(frame) < last_set_ns_ - tolerance_ns_) {
+  const bool slot_gone = last_set_absent_[c] && std::llabs(Stamp(frame) - last_set_anchor_ns_) <= tolerance_ns_;
+  if (any_set_ && (Stamp(frame) < last_set_ns_ - tolerance_ns_ || slot_gone)) {
     ++counters.late;  // its set has gone already
     return;
   }
@@ -64,10 +69,54 @@ void Synchroniser::Push(CapturedFrame frame) {
     pending_[c].pop_front();
     ++(any_set_ ? counters.dropped : counters.warmup);
   }
+  const int64_t newest = Stamp(pending_[c].back());
+  std::vector<LiveFrameSet> sets;
   LiveFrameSet set;
-  if (TryFormSet(c, &set)) {
-    lock.unlock();
-    Deliver(std::move(set));
+  if (TryFormSet(c, &set)) sets.push_back(std::move(set));
+  while (options_.partial_sets && TryFormPartialSet(newest, &set)) sets.push_back(std::move(set));
+  lock.unlock();
+  for (LiveFrameSet& s : sets) Deliver(std::move(s));
+}
+
+// The oldest waiting depth image whose slot is over (an image `partial_wait_fraction` periods
+// newer has arrived), with the nearest image of each active RGB camera within the tolerance.
+bool Synchroniser::TryFormPartialSet(int64_t newest, LiveFrameSet* out) {
+  const int d = rig_.DepthCameraIndex();
+  if (d < 0 || !active_[d] || pending_[d].empty()) return false;
+  const int64_t wait_ns = static_cast<int64_t>(options_.partial_wait_fraction * options_.frame_period_s * 1e9);
+  const int64_t anchor = Stamp(pending_[d].front());
+  if (newest - anchor < wait_ns) return false;
+  const size_t n = pending_.size();
+  std::vector<int> chosen(n, -1);
+  chosen[d] = 0;
+  for (size_t k = 0; k < n; ++k) {
+    if (!active_[k] || static_cast<int>(k) == d) continue;
+    int64_t best_dt = std::numeric_limits<int64_t>::max();
+    for (size_t i = 0; i < pending_[k].size(); ++i) {
+      const int64_t dt = std::llabs(Stamp(pending_[k][i]) - anchor);
+      if (dt < best_dt && dt <= tolerance_ns_) best_dt = dt, chosen[k] = static_cast<int>(i);
+    }
+  }
+  // The spread of a set stays within the tolerance: the images farthest from the depth image go.
+  while (true) {
+    int64_t lo = anchor, hi = anchor;
+    int farthest = -1;
+    int64_t farthest_dt = -1;
+    for (size_t k = 0; k < n; ++k) {
+      if (chosen[k] < 0) continue;
+      const int64_t t = Stamp(pending_[k][chosen[k]]);
+      lo = std::min(lo, t), hi = std::max(hi, t);
+      if (std::llabs(t - anchor) > farthest_dt) farthest_dt = std::llabs(t - anchor), farthest = static_cast<int>(k);
+    }
+    if (hi - lo <= tolerance_ns_) {
+      TakeSet(chosen, lo, out);
+      out->partial = true;
+      ++stats_.sets_partial;
+      for (size_t k = 0; k < n; ++k) last_set_absent_[k] = active_[k] && chosen[k] < 0;
+      last_set_anchor_ns_ = anchor;
+      return true;
+    }
+    chosen[farthest] = -1;
   }
 }
 
@@ -92,7 +141,16 @@ bool Synchroniser::TryFormSet(int anchor_camera, LiveFrameSet* out) {
   }
   if (hi - lo > tolerance_ns_) return false;
 
-  // Complete: take the chosen images; older ones missed their set for good.
+  TakeSet(chosen, lo, out);
+  std::fill(last_set_absent_.begin(), last_set_absent_.end(), false);
+  return true;
+}
+
+// Takes the chosen images (index into each camera's pending images, -1: none) into a set; older
+// images of those cameras missed their set for good.
+void Synchroniser::TakeSet(const std::vector<int>& chosen, int64_t lo, LiveFrameSet* out) {
+  const size_t n = pending_.size();
+  *out = LiveFrameSet();
   out->present.assign(n, false);
   out->frame.timestamps.assign(n, 0.0);
   const std::vector<int> rgb = rig_.RgbCameraIndices();
@@ -123,7 +181,6 @@ bool Synchroniser::TryFormSet(int anchor_camera, LiveFrameSet* out) {
   last_set_ns_ = lo;
   out->frame.index = next_index_++;
   ++stats_.sets;
-  return true;
 }
 
 void Synchroniser::Deliver(LiveFrameSet set) {

@@ -40,6 +40,13 @@ struct SyncOptions {
   };
   Clock clock = Clock::kDeviceToHost;
   int64_t drift_ns_per_frame = 2000;
+  // Sets without some RGB camera's image. When an image of a depth frame's slot never comes from
+  // an active RGB camera (its packets were lost), the depth image and the RGB images that did come
+  // form a set once any camera's image `partial_wait_fraction` frame periods newer than the depth
+  // image arrives (the next slot's: its own slot is over), flagged partial. The tracker takes any subset of the
+  // RGB cameras beside the depth camera; the recorder keeps complete sets only (false).
+  bool partial_sets = false;
+  double partial_wait_fraction = 0.75;
 };
 
 // "device", "host", "mapped" -> Clock; throws handtrack::Error naming `flag` otherwise.
@@ -67,6 +74,8 @@ class Synchroniser {
   int64_t Stamp(const CapturedFrame& f) const { return f.sync_timestamp_ns; }
   int64_t SyncTimestamp(const CapturedFrame& f);
   bool TryFormSet(int anchor_camera, LiveFrameSet* out);
+  bool TryFormPartialSet(int64_t newest, LiveFrameSet* out);
+  void TakeSet(const std::vector<int>& chosen, int64_t lo, LiveFrameSet* out);
   void Deliver(LiveFrameSet set);
 
   const Rig& rig_;
@@ -82,6 +91,10 @@ class Synchroniser {
   CaptureStats stats_;
   bool any_set_ = false;     // a set has been formed (before: evictions are warm-up)
   int64_t last_set_ns_ = 0;  // the earliest timestamp of the last set formed
+  // The last set's cameras without an image, and its depth image's time: such a camera's image
+  // of that slot arriving later is late.
+  std::vector<bool> last_set_absent_;
+  int64_t last_set_anchor_ns_ = 0;
   int next_index_ = 0;
   bool closed_ = false;
 };

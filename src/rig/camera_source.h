@@ -4,6 +4,13 @@
 
 namespace handtrack {
 
+// Whether a GigE Vision stream asks the camera to resend lost packets.
+enum class PacketResend {
+  kAuto,    // when the camera says it can (its GVCP capability register's PACKETRESEND bit)
+  kAlways,
+  kNever,
+};
+
 // How `Camera::source` names the live camera.
 enum class SourceLookup {
   kDeviceId,  // an Aravis device id ("Basler-21234567"); found by enumerating the interfaces
@@ -39,9 +46,10 @@ struct CameraSource {
   // GigE Vision receive socket buffer in bytes; 0: the system default. Without CAP_NET_RAW the
   // default (~212 KB) loses most 320x240 RGB8 frames; 4 MiB loses none on loopback.
   int socket_buffer_bytes = 4 * 1024 * 1024;
-  // Ask the camera to resend lost packets (GigE Vision). Off by default: with resend, good frames
-  // wait behind failed ones (~45 ms instead of ~3 ms), and a live tracker wants the newest frame.
-  bool packet_resend = false;
+  // Ask the camera to resend lost packets (GigE Vision). A resent packet turns an image that
+  // would have been lost into a late one (by a round trip); a camera that advertises resend but
+  // does not answer makes every failed image wait for Aravis's frame timeout instead.
+  PacketResend packet_resend = PacketResend::kAuto;
   // Depth cameras: the GenICam float feature holding millimetres per depth unit (e.g.
   // Scan3dCoordinateScale with Scan3dDistanceUnit = Millimeter). Empty: the rig's depth_unit_mm.
   std::string depth_scale_feature;

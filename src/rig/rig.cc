@@ -213,11 +213,13 @@ void ReadSource(const cv::FileNode& camera, const std::string& camera_where, Cam
   } else {
     s.socket_buffer_bytes = ReadIntAtLeast(node, "socket_buffer", s.socket_buffer_bytes, 1, where);
   }
-  const std::string resend = yaml::ReadStringOr(node, "packet_resend", "never", where);
-  if (resend != "never" && resend != "always") {
-    throw Error(where + ": field 'packet_resend' must be 'never' or 'always', got '" + resend + "'");
+  const std::string resend = yaml::ReadStringOr(node, "packet_resend", "auto", where);
+  if (resend != "never" && resend != "always" && resend != "auto") {
+    throw Error(where + ": field 'packet_resend' must be 'auto', 'never' or 'always', got '" + resend + "'");
   }
-  s.packet_resend = resend == "always";
+  s.packet_resend = resend == "always" ? PacketResend::kAlways
+                    : resend == "never" ? PacketResend::kNever
+                                        : PacketResend::kAuto;
   s.depth_scale_feature = yaml::ReadStringOr(node, "depth_scale_feature", "", where);
   s.frame_timeout_s = yaml::ReadDoubleOr(node, "frame_timeout_s", s.frame_timeout_s, where);
   if (!(s.frame_timeout_s > 0.0)) throw Error(where + ": field 'frame_timeout_s' must be positive");
@@ -242,7 +244,8 @@ void WriteSource(cv::FileStorage& fs, const Camera& c) {
   } else {
     fs << "socket_buffer" << s.socket_buffer_bytes;
   }
-  fs << "packet_resend" << (s.packet_resend ? "always" : "never");
+  fs << "packet_resend"
+     << (s.packet_resend == PacketResend::kAlways ? "always" : s.packet_resend == PacketResend::kNever ? "never" : "auto");
   if (!s.depth_scale_feature.empty()) fs << "depth_scale_feature" << s.depth_scale_feature;
   fs << "frame_timeout_s" << s.frame_timeout_s;
   fs << "}";

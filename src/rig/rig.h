@@ -26,7 +26,7 @@ struct Rig {
 //   optional `source`: a string (device id or address) or a map with exactly one of device_id,
 //   serial, address and the capture settings of rig/camera_source.h (pixel_format, region
 //   [x, y, width, height], frame_rate, trigger free_run | software | line:NAME, packet_size,
-//   socket_buffer bytes | auto, packet_resend never | always, depth_scale_feature,
+//   socket_buffer bytes | auto, packet_resend auto | never | always, depth_scale_feature,
 //   frame_timeout_s).
 // Throws handtrack::Error naming the file, the camera and the field: a missing file, a truncated
 // YAML, a singular K, a non-orthonormal or improper R, a zero or negative image size, duplicate

@@ -9,10 +9,12 @@
 #include <chrono>
 #include <filesystem>
 #include <functional>
+#include <sstream>
 #include <opencv2/core.hpp>
 #include <thread>
 
 #include "app/cli_util.h"
+#include "handtrack/error.h"
 #include "io/poses_csv.h"
 #include <nlohmann/json.hpp>
 #include "io/dataset.h"
@@ -51,6 +53,25 @@ class Background {
     }
     return false;
   }
+  // Sends `signal` to the command (sh execs it, so this is its pid).
+  void Signal(int signal) {
+    if (pid_ > 0) kill(pid_, signal);
+  }
+  // Waits up to `seconds` for the command to end: its exit status (128 + signal when killed), or
+  // -2 when it is still running.
+  int WaitExit(double seconds) {
+    const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+    while (pid_ > 0) {
+      int status = 0;
+      if (waitpid(pid_, &status, WNOHANG) == pid_) {
+        pid_ = -1;
+        return WIFEXITED(status) ? WEXITSTATUS(status) : 128 + WTERMSIG(status);
+      }
+      if (std::chrono::steady_clock::now() > end) return -2;
+      std::this_thread::sleep_for(std::chrono::milliseconds(10));
+    }
+    return -1;
+  }
   // SIGTERM, then the exit status (-1: not running).
   int Stop() {
     if (pid_ <= 0) return -1;
@@ -63,6 +84,12 @@ class Background {
 
  private:
   pid_t pid_ = -1;
+};
+
+// `handtrack ARGS` in the background, its stdout and stderr in `log`.
+class Handtrack : public Background {
+ public:
+  Handtrack(const std::string& args, const fs::path& log) : Background(HANDTRACK_BINARY " " + args, log) {}
 };
 
 // `handtrack serve-fake ARGS` in the background.
@@ -204,6 +231,27 @@ TEST(LiveCli, ServeFakeRefusesANonDataset) {
   EXPECT_FALSE(fs::exists(dir / "r.yaml"));
 }
 
+// A wait that cannot end (zero or negative seconds) is refused before any camera is opened.
+TEST(LiveCli, NonPositiveTimeoutsAreOneLineErrors) {
+  const fs::path dir = TempDir("live_timeouts");
+  Rig rig = DefaultRig();
+  SaveRig(rig, (dir / "rig.yaml").string());
+  for (const std::string value : {"-1", "0"}) {
+    const auto live = RunHandtrack("track --live --rig " + (dir / "rig.yaml").string() + " --out " +
+                                   (dir / "p.csv").string() + " --live-timeout " + value);
+    EXPECT_EQ(live.status, 1) << live.err;
+    EXPECT_TRUE(OneLine(live.err)) << live.err;
+    EXPECT_NE(live.err.find("--live-timeout: must be positive"), std::string::npos) << live.err;
+    const auto record = RunHandtrack("record --rig " + (dir / "rig.yaml").string() + " --out " +
+                                     (dir / "rec").string() + " --timeout " + value);
+    EXPECT_EQ(record.status, 1) << record.err;
+    EXPECT_TRUE(OneLine(record.err)) << record.err;
+    EXPECT_NE(record.err.find("--timeout: must be positive"), std::string::npos) << record.err;
+    EXPECT_FALSE(fs::exists(dir / "rec"));
+    EXPECT_FALSE(fs::exists(dir / "p.csv"));
+  }
+}
+
 TEST(LiveCli, CamerasChecksARigWithoutBroadcasting) {
   const fs::path dir = TempDir("live_cameras");
   Rig rig = DefaultRig();
@@ -328,6 +376,103 @@ TEST(LiveCli, LiveTrackingOpensTheOverlayWindowWhereADisplayExists) {
   stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
   EXPECT_FALSE(stats["window"].get<bool>());
   EXPECT_EQ(ReadPosesCsv((dir / "live.csv").string()).size(), 3u);
+  EXPECT_EQ(server.Stop(), 0);
+}
+
+
+// The rows of a poses file that is being written: what ReadPosesCsv reads of it now (every flush
+// leaves a complete file), or -1 while it does not read.
+int PosesOnDisk(const fs::path& csv) {
+  try {
+    return static_cast<int>(ReadPosesCsv(csv.string()).size());
+  } catch (const Error&) {
+    return -1;
+  }
+}
+
+// Waits until the poses file holds at least `rows` rows.
+bool WaitForPoses(const fs::path& csv, int rows, double seconds) {
+  const auto end = std::chrono::steady_clock::now() + std::chrono::duration<double>(seconds);
+  while (std::chrono::steady_clock::now() < end) {
+    if (fs::exists(csv) && PosesOnDisk(csv) >= rows) return true;
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  return false;
+}
+
+// The cameras vanish mid-session (serve-fake killed outright), then the user presses Ctrl-C:
+// the tracker stops within 2 s, exits 0, says which cameras it lost and when, and its poses file
+// holds every pose it tracked.
+TEST(LiveCli, LiveTrackingStopsWithinTwoSecondsOfSigintAfterTheCamerasVanish) {
+  const fs::path dir = TempDir("live_vanish");
+  const fs::path source = dir / "source", rig = dir / "rig.yaml", csv = dir / "live.csv";
+  const auto synth = RunHandtrack("synth --motion fingerwave --frames 10 --seed 1 --out " + source.string());
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 10 --first-host 160",
+                   dir / "serve.log");
+  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+  Handtrack tracker("track --live --rig " + rig.string() + " --out " + csv.string() +
+                        " --method sog --backend cpu --display off --live-timeout 60 --init-pose " +
+                        (source / "annotations" / "pose.csv").string() + " --stats " + (dir / "live.json").string(),
+                    dir / "track.log");
+  ASSERT_TRUE(WaitForPoses(csv, 3, 60.0)) << testing::Slurp(dir / "track.log");
+  server.Signal(SIGKILL);
+  EXPECT_EQ(server.WaitExit(5.0), 128 + SIGKILL);
+  // Long enough for every camera to be reported lost (frame_timeout_s 2 s) and for the monitor to
+  // be trying to reopen them, which Aravis makes wait on the dead cameras.
+  std::this_thread::sleep_for(std::chrono::milliseconds(3500));
+  const auto stop = std::chrono::steady_clock::now();
+  tracker.Signal(SIGINT);
+  const int status = tracker.WaitExit(10.0);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - stop).count();
+  const std::string log = testing::Slurp(dir / "track.log");
+  ASSERT_NE(status, -2) << "still running 10 s after SIGINT:\n" << log;
+  std::cout << "exit " << status << " " << seconds << " s after SIGINT; the tracker's log ends:\n"
+            << log.substr(log.size() > 1500 ? log.size() - 1500 : 0);
+  EXPECT_EQ(status, 0) << log;
+  EXPECT_LE(seconds, 2.0) << log;
+  EXPECT_NE(log.find("stopped by SIGINT"), std::string::npos) << log;
+  EXPECT_NE(log.find("cameras lost during the session: 'rgb0' (127.0.0.160) at "), std::string::npos) << log;
+  EXPECT_NE(log.find("'depth' (127.0.0.165) at "), std::string::npos) << log;
+  const nlohmann::json stats = nlohmann::json::parse(testing::Slurp(dir / "live.json"));
+  EXPECT_EQ(stats["stopped_by"], "SIGINT");
+  EXPECT_EQ(stats["cameras"]["rgb0"]["lost"].get<int>(), 1);
+  ASSERT_EQ(stats["cameras"]["rgb0"]["lost_at_s"].size(), 1u);
+  EXPECT_GT(stats["cameras"]["rgb0"]["lost_at_s"][0].get<double>(), 0.0);
+  const std::vector<PoseRecord> poses = ReadPosesCsv(csv.string());
+  EXPECT_EQ(static_cast<int>(poses.size()), stats["frames"].get<int>());
+  EXPECT_GE(poses.size(), 3u);
+}
+
+// A tracker killed outright (SIGKILL: no handler runs) keeps the poses it tracked up to its last
+// flush, at most a second before the kill, in a poses file that reads whole.
+TEST(LiveCli, AKilledLiveTrackerKeepsItsPosesUpToTheLastSecond) {
+  constexpr double kFps = 10.0;
+  const fs::path dir = TempDir("live_killed");
+  const fs::path source = dir / "source", rig = dir / "rig.yaml", csv = dir / "live.csv";
+  const auto synth = RunHandtrack("synth --motion fingerwave --frames 10 --seed 1 --out " + source.string());
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 10 --first-host 170",
+                   dir / "serve.log");
+  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+  Handtrack tracker("track --live --rig " + rig.string() + " --out " + csv.string() +
+                        " --method sog --backend cpu --display off --stream jsonl --init-pose " +
+                        (source / "annotations" / "pose.csv").string(),
+                    dir / "track.log");
+  ASSERT_TRUE(WaitForPoses(csv, 1, 60.0)) << testing::Slurp(dir / "track.log");
+  std::this_thread::sleep_for(std::chrono::milliseconds(3000));
+  tracker.Signal(SIGKILL);
+  ASSERT_EQ(tracker.WaitExit(5.0), 128 + SIGKILL);
+  // --stream prints each pose as it is tracked (flushed per line): what the tracker had.
+  int streamed = 0;
+  std::istringstream lines(testing::Slurp(dir / "track.log"));
+  for (std::string line; std::getline(lines, line);) streamed += line.rfind("{\"frame\"", 0) == 0 ? 1 : 0;
+  const int on_disk = PosesOnDisk(csv);
+  std::cout << streamed << " poses tracked, " << on_disk << " on disk at the kill\n";
+  ASSERT_GE(on_disk, 0) << "the poses file does not read: " << testing::Slurp(csv);
+  EXPECT_GE(streamed, 20);
+  EXPECT_LE(on_disk, streamed);
+  EXPECT_GE(on_disk, streamed - static_cast<int>(kFps * 1.0) - 1) << "more than a second of poses lost";
   EXPECT_EQ(server.Stop(), 0);
 }
 

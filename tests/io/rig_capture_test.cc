@@ -273,5 +273,39 @@ TEST(RigCaptureTest, OnePercentPacketLossIsCountedAndNoBrokenImageIsPassedOn) {
   std::cout << "1% loss, 3 s at 25 fps: " << sets << " sets\n" << FormatCaptureStats(s);
 }
 
+// 1 % packet loss on six cameras: a complete set needs all six images, which few slots have. With
+// partial sets, nearly every depth image that arrived whole becomes a set, with the RGB images of
+// its slot that did (each one the source frame of that slot, never a broken image).
+TEST(RigCaptureTest, UnderOnePercentPacketLossPartialSetsKeepNearlyEveryDepthFrame) {
+  const Rig rig = DefaultRig();
+  const auto frames = DistinctFrames(rig, kFrames);
+  FakeRig fakes(rig, frames, Fakes(180, 25.0, 10.0));
+  RigCaptureOptions options = Capture(SyncOptions::Delivery::kEvery);
+  options.sync.partial_sets = true;
+  RigCapture capture(fakes.rig(), options);
+  capture.Start();
+  int sets = 0, partial = 0;
+  const auto start = std::chrono::steady_clock::now();
+  while (std::chrono::steady_clock::now() - start < std::chrono::seconds(4)) {
+    LiveFrameSet set;
+    if (!capture.Next(&set, 0.5)) continue;
+    EXPECT_TRUE(set.frame.depth_present);
+    EXPECT_GE(CheckSetIsOneFrame(frames, fakes.rig(), set), 0);
+    ++sets;
+    partial += set.partial ? 1 : 0;
+  }
+  const CaptureStats s = capture.stats();
+  capture.Stop();
+  const CameraCounters& depth = s.cameras[fakes.rig().DepthCameraIndex()];
+  // Depth images after the first set, less the last slot or two still waiting at the end.
+  const int depth_images = static_cast<int>(depth.frames - depth.warmup) - 2;
+  std::cout << "1% loss, 4 s at 25 fps: " << sets << " sets (" << partial << " partial) of " << depth_images
+            << " depth images\n" << FormatCaptureStats(s);
+  EXPECT_GT(partial, 0) << FormatCaptureStats(s);
+  EXPECT_EQ(static_cast<uint64_t>(partial), s.sets_partial);
+  EXPECT_GE(sets, 0.95 * depth_images) << FormatCaptureStats(s);
+  EXPECT_EQ(depth.dropped, 0u) << FormatCaptureStats(s);
+}
+
 }  // namespace
 }  // namespace handtrack

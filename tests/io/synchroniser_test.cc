@@ -96,6 +96,72 @@ TEST(SynchroniserTest, DropsIncompleteSetsAndCountsThem) {
   EXPECT_EQ(s.sets, 2u);
 }
 
+// With partial sets on, the slot whose camera-1 image was lost still becomes a set, of the depth
+// image and camera 0's, once the next slot's first image shows that slot is over.
+TEST(SynchroniserTest, PartialSetsKeepTheDepthFrameOfASlotAnRgbCameraMissed) {
+  const Rig rig = SmallRig();
+  SyncOptions o = Options(SyncOptions::Delivery::kEvery);
+  o.partial_sets = true;
+  o.queue_capacity = 8;
+  Synchroniser sync(rig, o);
+  for (int c = 0; c < 3; ++c) sync.Push(Image(rig, c, 0, 9));
+  LiveFrameSet set;
+  ASSERT_TRUE(sync.Pop(&set, 0.0));
+  EXPECT_FALSE(set.partial);
+  sync.Push(Image(rig, 0, 100, 1));
+  sync.Push(Image(rig, 2, 101, 1));
+  EXPECT_FALSE(sync.Pop(&set, 0.0)) << "the slot is not over yet: camera 1 may still come";
+  sync.Push(Image(rig, 0, 170, 7));  // 0.69 periods after the depth image: not yet the next slot
+  EXPECT_FALSE(sync.Pop(&set, 0.0));
+  sync.Push(Image(rig, 2, 200, 2));  // the next slot: 100 ms's slot is over
+  ASSERT_TRUE(sync.Pop(&set, 0.0));
+  EXPECT_TRUE(set.partial);
+  EXPECT_EQ(set.frame.index, 1);
+  EXPECT_TRUE(set.frame.depth_present);
+  EXPECT_EQ(set.frame.depth.at<uint16_t>(0, 0), 1);
+  ASSERT_TRUE(set.frame.rgb_present[0]);
+  EXPECT_EQ(set.frame.rgb[0].at<cv::Vec3b>(0, 0)[0], 1);
+  EXPECT_FALSE(set.frame.rgb_present[1]);
+  EXPECT_TRUE(set.frame.rgb[1].empty());
+  EXPECT_EQ(set.present, (std::vector<bool>{true, false, true}));
+  // Camera 1's image of the 100 ms slot, arriving now, is late: its set has gone.
+  sync.Push(Image(rig, 1, 100, 1));
+  EXPECT_EQ(sync.stats().cameras[1].late, 1u);
+  // The 200 ms slot completes as usual; camera 0's 170 ms image (no slot of its own) is dropped.
+  sync.Push(Image(rig, 0, 200, 2));
+  sync.Push(Image(rig, 1, 200, 2));
+  ASSERT_TRUE(sync.Pop(&set, 0.0));
+  EXPECT_FALSE(set.partial);
+  EXPECT_EQ(set.frame.index, 2);
+  EXPECT_EQ(set.frame.rgb[1].at<cv::Vec3b>(0, 0)[0], 2);
+  EXPECT_FALSE(sync.Pop(&set, 0.0));
+  const CaptureStats s = sync.stats();
+  EXPECT_EQ(s.sets, 3u);
+  EXPECT_EQ(s.sets_partial, 1u);
+}
+
+// A slot without its depth image makes no set, partial or not: the depth camera is required.
+TEST(SynchroniserTest, APartialSetNeedsTheDepthImage) {
+  const Rig rig = SmallRig();
+  SyncOptions o = Options(SyncOptions::Delivery::kEvery);
+  o.partial_sets = true;
+  Synchroniser sync(rig, o);
+  sync.Push(Image(rig, 0, 100, 1));
+  sync.Push(Image(rig, 1, 100, 1));
+  for (int c : {0, 1}) sync.Push(Image(rig, c, 200, 2));
+  sync.Push(Image(rig, 0, 300, 3));
+  LiveFrameSet set;
+  EXPECT_FALSE(sync.Pop(&set, 0.0));
+  EXPECT_EQ(sync.stats().sets_partial, 0u);
+  // Without partial sets (the recorder), a slot an RGB camera missed is never a set.
+  Synchroniser complete(rig, Options(SyncOptions::Delivery::kEvery));
+  complete.Push(Image(rig, 0, 100, 1));
+  complete.Push(Image(rig, 2, 100, 1));
+  complete.Push(Image(rig, 0, 200, 2));
+  complete.Push(Image(rig, 2, 200, 2));
+  EXPECT_FALSE(complete.Pop(&set, 0.0));
+}
+
 TEST(SynchroniserTest, NewestDeliveryHandsOnlyTheNewestSet) {
   const Rig rig = SmallRig();
   Synchroniser sync(rig, Options(SyncOptions::Delivery::kNewest));

@@ -48,7 +48,7 @@ TEST(RigSourceTest, CameraWithoutSourceHasDefaults) {
   const Rig rig = ParseRig(RigWithSource(""), "ok.yaml");
   EXPECT_TRUE(rig.cameras[0].source.empty());
   EXPECT_EQ(rig.cameras[0].source_options, CameraSource());
-  EXPECT_FALSE(CameraSource().packet_resend);
+  EXPECT_EQ(CameraSource().packet_resend, PacketResend::kAuto);
   EXPECT_EQ(CameraSource().socket_buffer_bytes, 4 * 1024 * 1024);
 }
 
@@ -77,7 +77,7 @@ TEST(RigSourceTest, ReadsEveryField) {
   EXPECT_EQ(s.trigger_line, "Line2");
   EXPECT_EQ(s.packet_size, 8000);
   EXPECT_EQ(s.socket_buffer_bytes, 1048576);
-  EXPECT_TRUE(s.packet_resend);
+  EXPECT_EQ(s.packet_resend, PacketResend::kAlways);
   EXPECT_EQ(s.depth_scale_feature, "Scan3dCoordinateScale");
   EXPECT_DOUBLE_EQ(s.frame_timeout_s, 0.5);
 }
@@ -106,7 +106,7 @@ TEST(RigSourceTest, SaveLoadRoundTripKeepsTheSourceBlock) {
     c.source_options.packet_size = 9000;
     c.source_options.trigger = i == 1 ? TriggerMode::kLine : TriggerMode::kSoftware;
     c.source_options.trigger_line = i == 1 ? "Line3" : "Line1";
-    c.source_options.packet_resend = i % 2 == 0;
+    c.source_options.packet_resend = i % 3 == 0 ? PacketResend::kNever : i % 3 == 1 ? PacketResend::kAlways : PacketResend::kAuto;
     c.source_options.socket_buffer_bytes = i == 2 ? 0 : 2000000;
     c.source_options.frame_timeout_s = 0.25;
   }
