@@ -444,6 +444,42 @@ TEST(LiveCli, LiveTrackingStopsWithinTwoSecondsOfSigintAfterTheCamerasVanish) {
   EXPECT_GE(poses.size(), 3u);
 }
 
+// The cameras vanish during a recording and the user presses Ctrl-C before they are reported
+// lost: record stops within 2 s, exits 0, and leaves a dataset that reads, with every frame it
+// says it wrote.
+TEST(LiveCli, RecordStopsWithinTwoSecondsOfSigintAfterTheCamerasVanish) {
+  const fs::path dir = TempDir("record_vanish");
+  const fs::path source = dir / "source", rig = dir / "rig.yaml", rec = dir / "rec";
+  const auto synth = RunHandtrack("synth --motion fingerwave --frames 10 --seed 1 --out " + source.string());
+  ASSERT_EQ(synth.status, 0) << synth.err;
+  ServeFake server("--from " + source.string() + " --rig-out " + rig.string() + " --fps 10 --first-host 190",
+                   dir / "serve.log");
+  ASSERT_TRUE(server.WaitFor(rig, 20.0)) << testing::Slurp(dir / "serve.log");
+  Handtrack recorder("record --rig " + rig.string() + " --out " + rec.string() + " --timeout 60", dir / "record.log");
+  // Frames are on disk once the writer has written some PNGs of the depth camera.
+  const auto end = std::chrono::steady_clock::now() + std::chrono::seconds(60);
+  while (std::chrono::steady_clock::now() < end &&
+         !(fs::exists(rec / "depth") && std::distance(fs::directory_iterator(rec / "depth"), fs::directory_iterator()) >= 3)) {
+    std::this_thread::sleep_for(std::chrono::milliseconds(50));
+  }
+  server.Signal(SIGKILL);
+  EXPECT_EQ(server.WaitExit(5.0), 128 + SIGKILL);
+  std::this_thread::sleep_for(std::chrono::milliseconds(500));
+  const auto stop = std::chrono::steady_clock::now();
+  recorder.Signal(SIGINT);
+  const int status = recorder.WaitExit(10.0);
+  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - stop).count();
+  const std::string log = testing::Slurp(dir / "record.log");
+  ASSERT_NE(status, -2) << "still running 10 s after SIGINT:\n" << log;
+  EXPECT_EQ(status, 0) << log;
+  EXPECT_LE(seconds, 2.0) << log;
+  EXPECT_NE(log.find("(stopped by SIGINT)"), std::string::npos) << log;
+  DatasetReader reader;
+  reader.Open(rec.string());
+  EXPECT_GE(reader.frame_count(), 3);
+  EXPECT_NE(log.find("recorded " + std::to_string(reader.frame_count()) + " frames"), std::string::npos) << log;
+}
+
 // A tracker killed outright (SIGKILL: no handler runs) keeps the poses it tracked up to its last
 // flush, at most a second before the kill, in a poses file that reads whole.
 TEST(LiveCli, AKilledLiveTrackerKeepsItsPosesUpToTheLastSecond) {
