@@ -400,6 +400,19 @@ bool WaitForPoses(const fs::path& csv, int rows, double seconds) {
   return false;
 }
 
+// Sends `signal` and waits up to 10 s for the command to end: its exit status (-2: still
+// running) and the seconds it took.
+struct Ended {
+  int status;
+  double seconds;
+};
+Ended SignalAndWait(Background* command, int signal) {
+  const auto sent = std::chrono::steady_clock::now();
+  command->Signal(signal);
+  const int status = command->WaitExit(10.0);
+  return {status, std::chrono::duration<double>(std::chrono::steady_clock::now() - sent).count()};
+}
+
 // The cameras vanish mid-session (serve-fake killed outright), then the user presses Ctrl-C:
 // the tracker stops within 2 s, exits 0, says which cameras it lost and when, and its poses file
 // holds every pose it tracked.
@@ -421,10 +434,7 @@ TEST(LiveCli, LiveTrackingStopsWithinTwoSecondsOfSigintAfterTheCamerasVanish) {
   // Long enough for every camera to be reported lost (frame_timeout_s 2 s) and for the monitor to
   // be trying to reopen them, which Aravis makes wait on the dead cameras.
   std::this_thread::sleep_for(std::chrono::milliseconds(3500));
-  const auto stop = std::chrono::steady_clock::now();
-  tracker.Signal(SIGINT);
-  const int status = tracker.WaitExit(10.0);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - stop).count();
+  const auto [status, seconds] = SignalAndWait(&tracker, SIGINT);
   const std::string log = testing::Slurp(dir / "track.log");
   ASSERT_NE(status, -2) << "still running 10 s after SIGINT:\n" << log;
   std::cout << "exit " << status << " " << seconds << " s after SIGINT; the tracker's log ends:\n"
@@ -465,10 +475,7 @@ TEST(LiveCli, RecordStopsWithinTwoSecondsOfSigintAfterTheCamerasVanish) {
   server.Signal(SIGKILL);
   EXPECT_EQ(server.WaitExit(5.0), 128 + SIGKILL);
   std::this_thread::sleep_for(std::chrono::milliseconds(500));
-  const auto stop = std::chrono::steady_clock::now();
-  recorder.Signal(SIGINT);
-  const int status = recorder.WaitExit(10.0);
-  const double seconds = std::chrono::duration<double>(std::chrono::steady_clock::now() - stop).count();
+  const auto [status, seconds] = SignalAndWait(&recorder, SIGINT);
   const std::string log = testing::Slurp(dir / "record.log");
   ASSERT_NE(status, -2) << "still running 10 s after SIGINT:\n" << log;
   EXPECT_EQ(status, 0) << log;
