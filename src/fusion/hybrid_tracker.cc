@@ -129,7 +129,10 @@ HybridFrameResult HybridTracker::Track(const FrameSet& frame) {
   // The depth estimator needs only depth: it runs beside the first generative run.
   const bool concurrent = options_.concurrent && sog_->backend() == Backend::kCpu;
   std::future<bool> pending;
-  if (concurrent) pending = std::async(std::launch::async, [&] { return EstimateFromDepth(frame, &out); });
+  if (concurrent) {
+    if (!depth_worker_) depth_worker_ = std::make_unique<WorkerThread>();
+    pending = depth_worker_->Submit([&] { return EstimateFromDepth(frame, &out); });
+  }
 
   auto t = std::chrono::steady_clock::now();
   sog_->SetImages(frame);

@@ -1,9 +1,11 @@
 #pragma once
 
+#include <memory>
 #include <optional>
 #include <string>
 #include <vector>
 
+#include "common/worker_thread.h"
 #include "discriminative/discriminative_estimator.h"
 #include "discriminative/global_pose_retrieval.h"
 #include "generative/sog_tracker.h"
@@ -101,6 +103,7 @@ class HybridTracker {
   HybridOptions options_;
   std::vector<Pose> history_;  // the last two frames' poses (one before the first frame)
   bool lost_ = false;          // the last frame had no hand (or there was no start pose yet)
+  std::unique_ptr<WorkerThread> depth_worker_;  // runs EstimateFromDepth when concurrent
 };
 
 // The angles (x, y, z) of the rotation R = Rz(z) Ry(y) Rx(x) that `xyz` gives which lie nearest
