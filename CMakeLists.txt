@@ -2,7 +2,7 @@ cmake_minimum_required(VERSION 3.25)
 project(handtrack VERSION 0.1.0 LANGUAGES CXX)
 
 # Sridhar, Oulasvirta, Theobalt, "Interactive Markerless Articulated Hand Motion Tracking Using
-# RGB and Depth Data", ICCV 2013. See ../shared/DESIGN.md for the data flow and the contracts.
+# RGB and Depth Data", ICCV 2013. See docs/design.md for the data flow and the contracts.
 
 if(NOT CMAKE_BUILD_TYPE AND NOT CMAKE_CONFIGURATION_TYPES)
   set(CMAKE_BUILD_TYPE Release CACHE STRING "Build type" FORCE)

@@ -1,4 +1,4 @@
-# One static library per stage of the pipeline (DESIGN.md, "Where things live").
+# One static library per stage of the pipeline (docs/design.md, "Where things live").
 add_library(handtrack_common INTERFACE)
 target_include_directories(handtrack_common INTERFACE
   ${PROJECT_SOURCE_DIR}/include ${PROJECT_SOURCE_DIR}/src)

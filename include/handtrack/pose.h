@@ -31,7 +31,7 @@ enum class Finger : int { kThumb = 0, kIndex, kMiddle, kRing, kLittle };
 // First parameter of finger f; its four angles are FingerParam(f) + 0..3.
 constexpr int FingerParam(Finger f) { return kNumGlobalParams + kParamsPerFinger * static_cast<int>(f); }
 
-// Named points the trackers are scored on, in the Dexter 1 order (DESIGN.md, Pos3D.txt).
+// Named points the trackers are scored on, in the Dexter 1 order (docs/design.md, Pos3D.txt).
 enum Site : int { kThumbTip = 0, kIndexTip, kMiddleTip, kRingTip, kLittleTip, kPalmCentre };
 inline constexpr int kNumSites = 6;
 

@@ -1,4 +1,4 @@
-# The handtrack command line (DESIGN.md, "Command line").
+# The handtrack command line (docs/design.md, "Command line").
 # One source per line: commands are added independently.
 add_library(handtrack_app STATIC
   overlay.cc

@@ -213,7 +213,7 @@ void AddDetectCommand(CLI::App& app, Run* run) {
       "frame, mm) and PALM.csv with one row "
       "per frame: frame,hand,x_mm,y_mm,z_mm (palm centre), finger axis, palm normal (toward the "
       "camera), confidence, retrieval distance (mm, -1 = none), the fixed fingers");
-  cmd->add_option("dir", o->dir, "dataset directory (DESIGN.md layout); or use --depth");
+  cmd->add_option("dir", o->dir, "dataset directory (docs/formats.md layout); or use --depth");
   cmd->add_option("--depth", o->depth_png,
                   "one 16-bit depth PNG of any size (frame 0); needs --fx --fy --cx --cy");
   cmd->add_option("--fx", o->fx, "single image: focal length x, pixels");

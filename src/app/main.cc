@@ -1,6 +1,6 @@
 // handtrack: markerless articulated hand tracking from several RGB cameras and one depth camera,
 // after Sridhar, Oulasvirta and Theobalt, ICCV 2013. The subcommands are the contract of
-// DESIGN.md ("Command line"); every one exits 0 on success and non-zero with one line on stderr.
+// docs/design.md ("Command line"); each exits 0 on success and non-zero with one line on stderr.
 #include <CLI/CLI.hpp>
 #include <iostream>
 #include <opencv2/core.hpp>

@@ -1,5 +1,5 @@
 // handtrack record: captures a live rig (rig.yaml with `source:` blocks) into the dataset layout
-// of DESIGN.md. Images go through a bounded queue to a writer thread; every set that does not
+// of docs/design.md. Images go through a bounded queue to a writer thread; every set that does not
 // make it to disk is counted and reported, never silently missing.
 #include <atomic>
 #include <chrono>

@@ -25,7 +25,7 @@ struct SynthOptions {
   std::string rig;
 };
 
-// Renders the sequence into o.out (the dataset layout of DESIGN.md). Returns the exit status;
+// Renders the sequence into o.out (the dataset layout of docs/design.md). Returns the exit status;
 // throws handtrack::Error on bad input before anything is written.
 int RunSynth(const SynthOptions& o);
 

@@ -1,5 +1,5 @@
 // handtrack synth: renders a synthetic multi-view RGB-D sequence into the dataset layout of
-// DESIGN.md, from a procedural Dexter 1 motion family or a replay of a real Dexter 1 trajectory.
+// docs/design.md: a procedural Dexter 1 motion family, or a replay of a real Dexter 1 trajectory.
 #include <algorithm>
 #include <chrono>
 #include <filesystem>

@@ -13,7 +13,7 @@ namespace handtrack::app {
 
 // The flags of `handtrack track`; also what `handtrack demo` and `report` track with.
 struct TrackOptions {
-  std::string dir;     // dataset directory (DESIGN.md); empty with --live
+  std::string dir;     // dataset directory (docs/design.md); empty with --live
   std::string out;     // the poses file
   std::string stats;   // the stats JSON; empty: none
   std::string init;    // "gt" | "rest"; empty: gt when the dataset has annotations/pose.csv

@@ -1,4 +1,4 @@
-// handtrack track: runs the tracker over a dataset directory (DESIGN.md, "Command line") and writes
+// handtrack track: runs the tracker over a dataset directory (docs/cli.md) and writes
 // the poses file: the hybrid tracker (--method hybrid, paper Section 6) or the generative SoG
 // tracker alone (--method sog, Section 4).
 #include <algorithm>

@@ -4,7 +4,7 @@
 
 namespace handtrack {
 
-// Where the data-parallel kernels run (DESIGN.md: every GPU kernel has a CPU implementation behind
+// Where the data-parallel kernels run (docs/design.md: every GPU kernel has a CPU path behind
 // the same interface). kAuto picks Vulkan on a hardware GPU and the CPU otherwise: on a CPU-only
 // machine the vectorised C++ path beats lavapipe (../shared/notes/lavapipe.md).
 enum class Backend { kAuto, kCpu, kVulkan };

@@ -12,7 +12,7 @@
 #include "model/hand_model.h"
 #include "rig/rig.h"
 
-// A dataset directory (DESIGN.md, "Dataset directory"): what `synth` and `record` write and
+// A dataset directory (docs/design.md, "Dataset directory"): what `synth` and `record` write and
 // `track` reads.
 //
 //   DIR/rig.yaml                  the cameras (LoadRig / SaveRig)

@@ -7,7 +7,7 @@
 #include "handtrack/pose.h"
 #include "io/pos3d.h"
 
-// The poses file that `handtrack track` writes (DESIGN.md, "Poses file"), the ground-truth
+// The poses file that `handtrack track` writes (docs/design.md, "Poses file"), the ground-truth
 // parameters file of a dataset (annotations/pose.csv), and a reader that takes the fingertips and
 // palm centre out of any of the three trajectory layouts `handtrack eval` accepts.
 namespace handtrack {

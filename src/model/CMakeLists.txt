@@ -1,4 +1,4 @@
-# The hand model (DESIGN.md, "The hand model"): skeleton, forward kinematics and Jacobians, joint
+# The hand model (docs/design.md, "The hand model"): skeleton, kinematics and Jacobians, joint
 # limits, the Sum-of-Gaussians body model, the skinned mesh, and their YAML files.
 add_library(handtrack_model STATIC
   hand_mesh.cc

@@ -110,7 +110,7 @@ TEST(ModelIo, DefaultModelHasTheSkeletonAndGaussiansOfThePaper) {
   EXPECT_EQ(index.abd_param, kIndexMcpAbd);
   EXPECT_EQ(model.bones[model.FindBone("thumb_distal")].flex_param, kThumbIpFlex);
   EXPECT_EQ(model.FindBone("no_such_bone"), -1);
-  // Adult dimensions (DESIGN.md): wrist to middle MCP about 92 mm, middle phalanges 45/28/22.
+  // Adult size (config/hand_model.yaml): wrist to middle MCP 92 mm, middle phalanges 45/28/22.
   EXPECT_EQ(model.bones[model.FindBone("middle_proximal")].offset.y(), 92.0);
   EXPECT_EQ(model.bones[model.FindBone("middle_middle")].length, 28.0);
 }
