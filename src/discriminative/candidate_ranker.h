@@ -10,39 +10,9 @@
 // the hand goes on beyond it (away from the palm), the relief around it and how far it lies from
 // the palm centre. And suppressing by the SVM score before re-scoring hides a tip next to a
 // knuckle that outscored it, so the trees see every local maximum above the SVM's negative margin
-// (score > -1) and suppression follows their score.
-//
-// Measured on 140 held-out frames each of seeds 2001, 4001 and 5001 with the shipped model
-// (trees trained on the local maxima of 840 frames of seed 6001), after the palm filter, recall
-// within 10 mm / false candidates per frame:
-//   the same SVM alone, its threshold tuned for it          0.827/0.822/0.836, 0.83/0.98/0.95
-//   13 neighbourhood features on its 20 suppressed candidates 0.861/0.864/0.882, 0.54/0.69/0.72
-//   + rays and polar depths, on local maxima (400 trees)      0.913/0.904/0.911, 0.47/0.60/0.60
-// (The SVM is the same in all three.) Those frames still had the synthetic pinch's thumb tip
-// inside the finger's, two visible tips that one candidate could match; since the tips touch
-// instead (synth/motions.h), the second and third rows are 0.869/0.873/0.893, 0.52/0.67/0.69
-// and 0.926/0.917/0.925, 0.44/0.54/0.55, and the model retrained on such frames
-// 0.931/0.917/0.925, 0.46/0.57/0.62. Then changes for the tips of curled fingers:
-//   the palm filter's band from 20 mm instead of 30 (retrained) 0.935/0.922/0.931, 0.41/0.52/0.54
-//   + the tip depth regressor (TipDepthRegressor)              0.944/0.935/0.941, 0.35/0.44/0.50
-//   + 1600 trees instead of 400                                0.951/0.945/0.952, 0.36/0.40/0.41
-//   + a third pyramid level and, within 60 mm of the palm centre, SVM scores down to -1.5
-//     instead of -1 (shipped; fingertip_detector.h)            0.950/0.957/0.953, 0.34/0.33/0.39
-// and the mean error of the found tips went 2.2-2.3 -> 2.0 mm. Over ten held-out seeds (2001-5001
-// and 7001-12001, 6683 visible tips) the last step took recall from 0.950 to 0.955. What is left,
-// per seed of about 670 visible tips (2001/4001/5001): 15/12/11 have no local maximum above the
-// SVM's thresholds within 10 mm even at the regressed depth (9/9/6 of them within 60 mm of the
-// palm centre; before the last step 22/23/19); 7/8/5 are kept after suppression but rank sixth
-// or lower, mostly behind a second candidate 15-30 mm down a finger whose tip was found; 6/6/10
-// score below the trees' threshold; 5/3/5 lose to a neighbour's suppression. A radius of 12 or
-// 18 mm instead of 15 lost more (with 400 trees), and so did dropping a candidate that lies toward
-// the palm from a better one, or ranking a candidate that a continuous surface joins to a better
-// one within 25 mm after all others (+0.2 pp on seeds 2001-5001, -0.15 pp on 7001-9001). With
-// the candidates' depths perfect (lateral distance to the tip only) the two-level choice would
-// have found 95.9-96.8 %. Features computed again at the regressed position, with the regressed
-// depth among them, did not help (within -0.6 to 0 pp), nor did regressing the site's offset
-// across the ray too, toward the palm and sideways (200 trees each: 0.938 over the ten seeds,
-// for a mean error of 1.85 mm).
+// (score > -1) and suppression follows their score. What each feature family, the tree count and
+// the tip depth regressor gained, and what was tried and dropped: docs/decisions.md, "A second
+// stage" and "Curled fingers".
 //
 // The trees are gradient-boosted (logistic loss, Newton leaf values; Friedman, "Greedy function
 // approximation", Ann. Statist. 2001, and the second-order form of Chen and Guestrin, KDD 2016),
@@ -148,9 +118,8 @@ struct TipDepthRegressor {
 };
 
 struct RankerTrainingOptions {
-  // Trees. For the detector's second stage (840 frames' local maxima, learning rate 0.1), held-out
-  // recall on seeds 2001/4001/5001 with 400 trees 0.944/0.935/0.941, 800 0.951/0.942/0.947, 1600
-  // 0.951/0.945/0.952; 3200 at rate 0.2 overfits (0.945/0.942/0.956).
+  // Trees. 1600 for the detector's second stage: fewer found fewer held-out tips, more at a
+  // higher rate overfit (docs/decisions.md, "A second stage").
   int rounds = 1600;
   double learning_rate = 0.1;  // shrinkage, folded into the stored leaves
   double l2 = 1.0;           // Newton leaf regularisation (added to the hessian sum)

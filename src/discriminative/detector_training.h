@@ -42,19 +42,12 @@ std::vector<LabelledDepthFrame> RenderLabelledFrames(const HandModel& model, con
                                                      int stride = 5);
 
 // The detector's HOG: 4x4 cells, 8x8 blocks with stride 4 (7x7 blocks of 2x2 cells per 32x32
-// window), 12 signed orientation bins; 2352 numbers. Against Dalal and Triggs' 8x8 cells and 9
-// unsigned bins, each trained the same way (280 frames, three scales) and measured on 140
-// held-out frames (seed 2001; recall within 10 mm, false candidates per frame):
-//   8x8 cells, 9 unsigned bins    0.748, 1.26
-//   8x8 cells, 16 signed bins     0.805, 0.96
-//   4x4 cells, 9 unsigned bins    0.763, 0.99
-//   4x4 cells, 12 signed bins     0.829, 0.89   (16 signed bins: 0.822, 0.89)
+// window), 12 signed orientation bins; 2352 numbers, not Dalal and Triggs' 8x8 cells and 9
+// unsigned bins (the recall of each: docs/decisions.md, "HOG cells and bins").
 // Signed: in depth the brighter side of an edge is the farther one, so the sign says which side
 // the finger is on; a fingertip and the notch between two fingers share an outline and differ
 // in sign. 4x4 cells: the windows lie 4 px (about 5 mm at the hand) apart instead of 8, and the
-// score map's local maxima, two strides apart at least, no longer straddle a tip: with 8x8 cells
-// 10 % of the visible tips had no local maximum within 10 mm at any threshold, with 4x4 cells
-// 2.5 %.
+// score map's local maxima, two strides apart at least, no longer straddle a tip.
 HogParams FingertipHogParams();
 
 struct DetectorTrainingOptions {
@@ -64,10 +57,7 @@ struct DetectorTrainingOptions {
   HogParams hog = FingertipHogParams();  // DetectorModel::hog
   double window_mm = 40.0;            // DetectorModel::window_mm
   // DetectorModel::scale_factors; training samples scales uniformly (in log) between the extremes.
-  // Held-out recall over ten seeds (2001-5001 and 7001-12001, 140 frames each, 6683 visible
-  // tips), all with the threshold near the palm below: these three levels 0.955 and 0.957 (training
-  // seeds 1 and 2); {0.84, 1.19}, two thirds of the pixels, 0.951 and 0.953; {1.0, 1.19} and
-  // {0.92, 1.19} 0.952, {0.84, 1.0} 0.948, {0.71, 0.84, 1.0} 0.950 (seed 1).
+  // Three levels found the most held-out tips (docs/decisions.md, "Curled fingers").
   std::vector<double> scale_factors = {0.84, 1.0, 1.19};
   double depth_range_mm = 50.0;       // DetectorModel::depth_range_mm
   int rotations = 4;                  // every sample also turned by 90, 180, 270 degrees (paper)
@@ -83,34 +73,26 @@ struct DetectorTrainingOptions {
   // The second stage (candidate_ranker.h), trained on the local maxima of ranker_frames rendered
   // frames of seed + 6000; 0: none (the SVM score ranks, its threshold tuned as above). With it
   // the SVM's threshold is ranker_svm_threshold, the hinge loss's negative margin: every window
-  // the SVM does not confidently reject goes to the trees. (-0.5 instead: 0.7-1.2 pp less recall
-  // on held-out frames with version 3's trees; -2 with these: the same recall within 0.5 pp from
-  // 2.5 times the candidates; -1.5 with the tip depth regressor: 0.2-0.9 pp less.) 420 frames
-  // and 200 trees instead of 840 and 400: 0.3-1.4 pp less recall; 1680 frames: the same within
-  // 0.2 pp with 400 trees, and with 1600 0.948/0.942/0.950 on seeds 2001/4001/5001 (840 frames:
-  // 0.951/0.945/0.952) but 0.19-0.26 false candidates per frame instead of 0.36-0.41.
+  // the SVM does not confidently reject goes to the trees. The threshold and the frame count:
+  // docs/decisions.md, "A second stage".
   int ranker_frames = 840;
   float ranker_svm_threshold = -1.0f;
   // DetectorModel::near_palm_threshold and near_palm_mm with the second stage: within 60 mm of the
   // palm centre (kExtendedTipDistanceMm, where curled fingers' tips lie) the trees also see the
-  // windows scoring in (-1.5, -1]. Held-out recall over the ten seeds above (training seed 1):
-  // three levels 0.955 with it, 0.951 without; two levels 0.951 and 0.950 (-2 within 60 mm 0.950,
-  // within 80 mm 0.952; -1.5 everywhere 0.949).
+  // windows scoring in (-1.5, -1] (docs/decisions.md, "Curled fingers").
   float ranker_near_palm_svm_threshold = -1.5f;
   double ranker_near_palm_mm = 60.0;
   RankerTrainingOptions ranker;
   // The tip depth regressor (candidate_ranker.h), trained on the same frames' local maxima whose
   // ray passes within tip_depth_ray_mm of a visible fingertip, before the trees above, which then
-  // learn from the regressed positions; tip_depth.rounds = 0: none (the constant offset). 12 mm
-  // instead of 8 or 1680 frames instead of 840 moved held-out recall by at most 0.5 pp (with 400
-  // ranker trees); 800 trees instead of 200, or 400 and 12 mm, by at most 0.6 pp either way, the
-  // latter with a mean error of 2.2 mm instead of 2.0 (with 1600 ranker trees).
+  // learn from the regressed positions; tip_depth.rounds = 0: none (the constant offset). Other
+  // radii, frame and tree counts: docs/decisions.md, "Curled fingers".
   double tip_depth_ray_mm = 8.0;
   RankerTrainingOptions tip_depth{.rounds = 200};
   // The trees' threshold: the one with the best recall on the validation frames among those that
   // leave at most this many false candidates per frame (ties: the highest). The method asks for
-  // at most one; a quarter is left for frames unlike the validation ones. (0.5 instead: 0.8-1.2
-  // pp less recall on held-out frames, with 0.30-0.43 false candidates per frame, not 0.47-0.60.)
+  // at most one; a quarter is left for frames unlike the validation ones (docs/decisions.md,
+  // "A second stage").
   double ranker_max_false_per_frame = 0.75;
 };
 

@@ -35,8 +35,8 @@ struct DiscriminativeOptions {
   PalmDistanceOptions palm_distance;
   // Replace palm_distance's band by the one the hand model allows: the smallest and largest
   // distance of any database fingertip from the palm-centre site, widened by the margin (the
-  // palm centre from depth is off by several mm). The default band (30..140 mm) rejects the
-  // extended middle fingertip of the default model (141 mm from the palm centre).
+  // palm centre from depth is off by several mm): a fixed band fits one hand size only (the
+  // default model's extended middle fingertip lies 141 mm from its palm centre).
   bool palm_distance_from_model = true;
   double palm_distance_margin_mm = 15.0;
   RetrievalOptions retrieval;

@@ -119,9 +119,8 @@ struct DetectorOptions {
   int max_candidates = 20;
   // With a model whose second stage re-scores local maxima (DetectorModel::rank_local_maxima),
   // the most of them the second stage re-scores (SecondStageInput: highest SVM scores first),
-  // before suppression. The shipped model passes 73-77 per frame on average, at most 107-125, on
-  // 140 held-out frames each of ten seeds (2001-5001, 7001-12001); a cap of 120 instead finds the
-  // same tips, one of 60 0.1 pp fewer: the cap bounds the second stage's time, not the recall.
+  // before suppression. The cap bounds the second stage's time, not the recall: the shipped
+  // model passes about 75 a frame on average (docs/decisions.md, "A second stage").
   int max_local_maxima = 80;
   // Radius around a candidate pixel whose hand depths give its surface depth (SurfaceDepth), mm.
   double depth_radius_mm = 4.0;
@@ -132,15 +131,13 @@ struct DetectorOptions {
 struct PalmDistanceOptions {
   // A fingertip lies at least this far from the palm centre; nearer detections lie on the palm.
   // In a fist the visible curled tips of the default hand model lie 26-32 mm from it. The second
-  // stage, trained with the same band, finds some of them and rejects the palm's own maxima: 20
-  // mm instead of 30 found 0.3-0.6 pp more held-out tips with 0.05 fewer false candidates per
-  // frame (140 frames each of seeds 2001, 4001 and 5001).
+  // stage, trained with the same band, finds some of them and rejects the palm's own maxima
+  // (docs/decisions.md, "Curled fingers").
   double min_mm = 20.0;
   // ...and at most this far: the extended middle finger's tip is 141 mm from the palm centre on
   // the default hand model (46 mm to the knuckle, then phalanges of 45, 28 and 22 mm) and a
   // detection lies up to ~10 mm beyond its tip; farther detections lie on the forearm or the
-  // background. (At 140 mm the filter dropped 133 of the 2017 visible tips above, and let
-  // 0.2 more false candidates per frame take their places.)
+  // background (140 mm dropped visible tips: docs/decisions.md, "Curled fingers").
   double max_mm = 160.0;
   int max_fingertips = 5;
 };

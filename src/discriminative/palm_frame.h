@@ -64,13 +64,12 @@ struct PalmFrameOptions {
   int max_ransac_points = 1500;
   // The plane is fitted to this share of the palm points farthest from the camera (then its
   // consensus is counted over all of them): fingers curled over the palm lie in front of it and
-  // would tilt the plane (measured on the fingercount sequence: 30 degrees normal error with all
-  // points, 5 degrees with the farthest 60 %).
+  // would tilt the plane (docs/decisions.md, "The palm frame").
   double plane_far_fraction = 0.6;
   // Fewer palm points than this, or a consensus below min_confidence: no palm frame. A fist seen
-  // from the palm side shows curled fingers, not the palm's plane: 27-29 % of its palm points
-  // are in the consensus (fingercount, seed 5), and its frames from them are as good as the
-  // others' (centre 4.5 mm, max 10 mm); at 0.3 those frames had no palm frame at all.
+  // from the palm side shows curled fingers, not the palm's plane, and less than a third of its
+  // palm points are in the consensus, yet its frames are as good as the others'
+  // (docs/decisions.md, "The palm frame").
   int min_palm_points = 40;
   double min_confidence = 0.2;
   // Distance from the palm's visible surface to the palm-centre site, along -normal, mm: the
@@ -85,9 +84,7 @@ struct PalmFrameOptions {
   // centre toward the forearm, steps down to the forearm's width at the wrist. Fingers held
   // together are as wide as the palm and survive the opening, so the palm points alone put the
   // centre 20-55 mm toward the fingers in fingerwave and pinch frames; the wrist has no such
-  // ambiguity. Measured on the
-  // seven motions (default model, seed 3, 30 frames each): mean centre error 3-5 mm, none over
-  // 20 mm, against 7-23 mm and 37 of 210 frames over 20 mm from the palm points alone.
+  // ambiguity (docs/decisions.md, "The palm frame").
   bool centre_from_wrist = true;
   double profile_bin_mm = 3.0;
   // The profile reaches this far beyond the palm points' centre, and must reach at least

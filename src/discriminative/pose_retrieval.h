@@ -68,24 +68,18 @@ struct RetrievalOptions {
   // palm centre shifted in the palm plane, on a grid of palm_search_step_mm out to
   // +-palm_search_mm along both axes; the lowest D over all shifts wins (ties: more labels, then
   // the smaller shift), and Θ~_D's global part is the winning shift's. 0 = the given frame only.
-  // Measured on rendered sequences (pose_retrieval_test): +-5 mm raises the frames labelled
-  // right from 77 % to 83 % with the estimated palm frame and lowers them from 94 % to 91 % with
-  // the true one (the shifts let a wrong labelling fit better too). The defaults give 3 x 3
-  // shifts; a candidate-finger pair farther than μ plus the shift from the finger's database in
-  // the given frame needs no look-up in the shifted one (UnshiftedMatches).
+  // It helps with the estimated palm frame and costs a little with the true one (the shifts let
+  // a wrong labelling fit better too; docs/decisions.md, "The finger retrieval"). The defaults
+  // give 3 x 3 shifts; a candidate-finger pair farther than μ plus the shift from the finger's
+  // database in the given frame needs no look-up in the shifted one (UnshiftedMatches).
   double palm_search_mm = 5.0;
   double palm_search_step_mm = 5.0;
   // Free-space test (with DepthEvidence): a point of the retrieved finger is in free space when
   // the measured depth around its pixel (the nearest of a 3x3 neighbourhood, so that a finger's
   // edge still counts as seen) lies more than free_space_tolerance_mm behind it; the point's
   // cost is that excess, capped at μ. d_i grows by free_space_weight times the mean cost over
-  // the finger's points. 0 turns the test off (the paper's measure). Measured on rendered
-  // sequences of the seven motions (pose_retrieval_test's frames, 3 mm noise on the true tips),
-  // frames labelled right with the estimated palm frame, weight 0 -> 0.5 at 5 mm, seeds 3, 5, 7,
-  // 9: 90.7 -> 96.6 %, 89.3 -> 94.7, 88.6 -> 93.3, 89.7 -> 94.4 % (with the true palm frame
-  // 91.8 -> 96.7 % over the four). Weight 1 did no better (95.0 %); earlier, when the estimated
-  // palm frame was 20-60 mm off in some frames, it did worse, putting even the right finger in
-  // free space.
+  // the finger's points. 0 turns the test off (the paper's measure). What it gains:
+  // docs/decisions.md, "The finger retrieval".
   double free_space_weight = 0.5;
   double free_space_tolerance_mm = 5.0;
   // Coverage test (with DepthEvidence::hand_points). A hand point is a finger point when, in the
@@ -94,11 +88,8 @@ struct RetrievalOptions {
   // coverage_side_margin_mm (the thumb), or farther than coverage_plane_band_mm from the palm's
   // plane (curled fingers); at most kCoverageSamples of them, evenly spaced, are the samples. A
   // sample is covered when it lies within coverage_radius_mm of a labelled finger's bones (its
-  // retrieved joints and tip; a finger's skin is 7-11 mm from its bones' axis). Measured on
-  // rendered sequences of the seven motions (pose_retrieval_test's frames, 3 mm noise on the true
-  // tips, estimated palm frame), frames labelled right, weight 0 -> 0.25: seeds 3, 5, 7, 9
-  // 94.7 -> 96.5 %, seeds 11-19 95.5 -> 96.4 %; weights 0.2-0.4 all gave 96.2-96.5 % on seeds
-  // 3-9, radii 12 and 18 mm 96.0 %. 0 turns the test off.
+  // retrieved joints and tip; a finger's skin is 7-11 mm from its bones' axis). 0 turns the test
+  // off. What it gains: docs/decisions.md, "The finger retrieval".
   double coverage_weight = 0.25;
   double coverage_radius_mm = 15.0;
   double coverage_knuckle_margin_mm = 10.0;

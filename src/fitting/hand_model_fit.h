@@ -29,20 +29,16 @@ namespace handtrack {
 struct HandModelFitOptions {
   // The overall scales the fit starts from (the best after `pose_iterations` pose-only and
   // `start_iterations` joint steps goes on), and the Levenberg-Marquardt iterations it then runs
-  // over shape and poses together. 8 joint steps were too few to compare the starts by: on a
-  // 1.15 hand's calibration (tests/fitting) the fit then ended at an overall scale of 1.075, the
-  // fingers long to make up (palm bone -6.5 %); after 12 or 16 steps at 1.124 and 1.121 (-2.3
-  // and -2.6 %).
+  // over shape and poses together. 8 joint steps were too few to compare the starts by
+  // (docs/decisions.md, "The hand-model fit").
   std::vector<double> start_scales = {0.8, 0.9, 1.0, 1.1, 1.2};
   int pose_iterations = 8;
   int start_iterations = 12;
   int iterations = 20;
   // How many of the best starts (by their cost after start_iterations) the fit takes to the end
   // (the rest below, palm sweep included), keeping the one that explains the frames best. The
-  // cost after 12 steps does not rank the basins reliably: when the detector's tip depths changed
-  // the tracked starts, a 1.08 hand's fit (tests/fitting) went on from the best start to an
-  // overall scale of 1.008 (palm bone -6.7 %), with the best 2 or 3 to 1.013 (-6.2 %), and only
-  // with all five to 1.061 (-1.8 %), at twice the time.
+  // cost after 12 steps does not rank the basins reliably, so all five go on, at twice the time
+  // of one (docs/decisions.md, "The hand-model fit").
   int finalists = 5;
   // Then every finger's flexion is re-seeded on a grid, and these palm lengths (factors of the
   // fitted overall scale, the fingers' own lengths kept) are tried from the fitted poses; the
@@ -67,12 +63,8 @@ struct HandModelFitOptions {
   double frame_outlier_min_mm = 4.0;
   // Pull of the shape toward the base model (mm² per unit of each parameter): weak on the overall
   // scale (and the forearm's factors), which the data sets; firm on the proportions (palm width
-  // and the finger scales), which a few frames see less well. Measured with 100 on the
-  // proportions too (150-frame calibrations of uniformly scaled hands, seed 1): the fitted finger
-  // scales scattered by up to 11 % about the overall scale, and hybrid tracking of the Dexter 1
-  // replays with the fitted 0.92 and 1.08 models gave random 6.43 and 6.83 mm, fingerwave 3.65
-  // and 3.28, against 5.95, 5.83, 2.72 and 2.88 with 1e4 (the starts then tracked with the
-  // fit's own discriminative options).
+  // and the finger scales), which a few frames see less well: with a weak one the fitted finger
+  // scales scattered about the overall scale (docs/decisions.md, "The hand-model fit").
   double shape_prior_weight = 100.0;
   double proportion_prior_weight = 1e4;
 };

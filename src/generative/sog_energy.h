@@ -54,12 +54,9 @@ struct SimilarityOptions {
   // overlap of Eq. 4 without its colour term. The paper has no such term (0 restores it): there a
   // model Gaussian over the static background costs nothing, because the background's leaves are
   // dropped, so model parts that the image cannot place (fingers curled over the palm, whose
-  // leaves the palm's Gaussians already saturate) drift off the hand freely, and started at the
-  // true pose the optimiser moved the palm 10-25 mm on the synthetic flexex1 (held for 30 frames,
-  // frames 0, 30 and 100: mean error 9.5, 29.1, 19.3 mm; with 0.25: 7.0, 28.1, 8.3 mm).
-  // 0.25 of 0.1-4 (sog, seed 1): heavier weights lose the fingers after a fist. On the seven
-  // procedural sequences sog went from 15.5 to 10.3 mm (seed 2, never used to choose: 15.3 to
-  // 11.2); on the Dexter 1 replays from 10.5 to 12.0 mm, while hybrid went from 8.2 to 6.3 mm.
+  // leaves the palm's Gaussians already saturate) drift off the hand freely. Heavier weights
+  // lose the fingers after a fist (the weight and its gains: docs/decisions.md, "A background
+  // term").
   double background_weight = 0.25;
   // The CPU backend's evaluator: false, the vectorised single-precision path (the shader's
   // arithmetic: within 1e-4 of the reference, equal to the shader on lavapipe, several times

@@ -31,23 +31,11 @@ struct OptimiserOptions {
 // of Gaussians rigidly attached to the palm bone along its -y axis (the forearm's direction; the
 // wrist is not articulated in the 26-parameter hand). From config/tracker.yaml, section forearm.
 //
-// The defaults were chosen by starting the optimiser at the ground truth of the random, pinch and
-// fingerwave sequences and measuring how far it drifts (first_mm 15 -> 35, sigma 0.6 -> 0.4 of the
-// palm half width: mean fingertip drift 7.6 -> 6.4, 9.5 -> 7.1 and 9.8 -> 7.4 mm); then, before the
-// background term, wider or nearer Gaussians overlapped the palm's own at the wrist, and the palm
-// slid along the arm.
-// The count, 10 (35-260 mm below the wrist), came after the background term
-// (SimilarityOptions::background_weight): with 6 (to 160 mm, the synthetic arm is 200 mm) the
-// image's arm beyond the model's pulled the palm along the arm wherever the fingers did not hold
-// it, most in a fist: flexex1's fist held for 30 frames ended 28.1 mm from the truth, with 10
-// Gaussians 6.6 mm. Over the seven procedural sequences sog went from 10.3 to 7.7 mm (seed 2:
-// 11.2 to 10.4), hybrid on the Dexter 1 replays from 6.3 to 5.5 mm; 8 and 12 did worse on
-// fingercount, 14 lost it. The sigma went from 0.4 to 0.5 after the fingertip Gaussians
-// (FingertipOptions): the image's arm is 0.72 of the palm's width, and a row of narrower
-// Gaussians left its sides to the palm, which slid onto them in a fist. Over seeds 1-4 of the
-// procedural sequences sog went from 7.05 to 6.17 mm (flexex1 11.5 to 9.5 mm), hybrid on seed 1
-// from 5.3 to 4.7 mm and on the Dexter 1 replays from 5.09 to 5.06 mm (default model 10.5 to
-// 9.9 mm); 0.6 gave sog 6.03 mm but hybrid 6.3 mm on the replays, 0.7 sog 8.27 mm.
+// Nearer or wider Gaussians overlap the palm's own at the wrist, and the palm slides along the
+// arm; fewer, with the background term (SimilarityOptions::background_weight), leave the image's
+// arm beyond the model's to pull the palm along it wherever the fingers do not hold it, most in a
+// fist; narrower ones leave the arm's sides (0.72 of the palm's width) to the palm. How each
+// default was chosen: docs/decisions.md, "Forearm Gaussians".
 struct ForearmOptions {
   int gaussians = 10;         // 0: no forearm Gaussians
   double first_mm = 35.0;     // centre of the first one, mm below the wrist (palm frame -y)
@@ -58,14 +46,10 @@ struct ForearmOptions {
 // The hand model's Gaussian on a distal phalanx sits mid-bone (config/hand_model.yaml, the paper's
 // layout), but the skin runs on past the fingertip site in a rounded tip of the bone's distal
 // radius: the last 7-9 mm of every finger were left uncovered, and their image Gaussians pulled
-// the whole hand toward the fingertips (started at the truth of flexex1's open first frame, the
-// optimiser slid 7 mm along the hand's axis). The tracker therefore adds a Gaussian on each
-// fingertip site (the end of the tip bone), sigma = sigma_per_radius times that bone's distal
-// radius, coloured like the phalanx's own Gaussian. Held at that open hand the drift went from
-// 6.9 to 1.4 mm; over seeds 1-4 of the seven procedural sequences sog went from 9.37 to 7.05 mm
-// (abdadd from 6.2-7.3 to 2.2-3.0 mm), hybrid on the Dexter 1 replays from 5.52 to 5.09 mm.
-// sigma_per_radius 0.45, 0.8 and 1.0 gave 7.0, 7.4 and 9.4 mm on the same sequences. From
-// config/tracker.yaml, section fingertips.
+// the whole hand toward the fingertips. The tracker therefore adds a Gaussian on each fingertip
+// site (the end of the tip bone), sigma = sigma_per_radius times that bone's distal radius,
+// coloured like the phalanx's own Gaussian (what it gained: docs/decisions.md, "Fingertip
+// Gaussians"). From config/tracker.yaml, section fingertips.
 struct FingertipOptions {
   bool enabled = true;
   double sigma_per_radius = 0.6;
@@ -75,11 +59,9 @@ struct FingertipOptions {
 // way, or curled where the images show it straight, the finger sits in another basin of ε that
 // no gradient step from the last pose reaches (the fusion has the depth retrieval for that).
 // Each frame, after the optimisation, SogSequenceTracker therefore tries `fingers_per_frame`
-// fingers in turn, thumb to little, at other flexions (SogTracker::SearchFinger). With one
-// finger a frame (each finger every five frames) sog went from 7.46 to 7.05 mm over seeds 1-4 of
-// the seven procedural sequences (fingercount 15.1 to 13.1 mm, flexex1 13.1 to 11.5 mm; without
-// the fingertip Gaussians 9.84 to 9.37 mm); all five every frame did no better. From
-// config/tracker.yaml, section search.
+// fingers in turn, thumb to little, at other flexions (SogTracker::SearchFinger): one a frame
+// (each finger every five frames) does as well as all five (docs/decisions.md, "A finger search
+// for sog alone"). From config/tracker.yaml, section search.
 struct FingerSearchOptions {
   int fingers_per_frame = 1;  // 0: no search; at most 5
 };
