@@ -27,6 +27,11 @@ function(handtrack_add_test)
   gtest_discover_tests(${ARG_NAME} DISCOVERY_TIMEOUT 60 PROPERTIES ${lock})
 endfunction()
 
+# The documentation: every relative link in README.md and docs/ resolves, the README stays within
+# 150 lines, and the commands it shows exist with the flags they use (scripts/check-docs.sh).
+add_test(NAME DocsLinks COMMAND bash ${PROJECT_SOURCE_DIR}/scripts/check-docs.sh)
+set_tests_properties(DocsLinks PROPERTIES ENVIRONMENT "HANDTRACK_BINARY=$<TARGET_FILE:handtrack>")
+
 add_subdirectory(model)
 add_subdirectory(rig)
 add_subdirectory(gpu)
