@@ -2,6 +2,7 @@
 // after Sridhar, Oulasvirta and Theobalt, ICCV 2013. The subcommands are the contract of
 // DESIGN.md ("Command line"); every one exits 0 on success and non-zero with one line on stderr.
 #include <CLI/CLI.hpp>
+#include <csignal>
 #include <iostream>
 #include <opencv2/core.hpp>
 
@@ -9,6 +10,10 @@
 #include "handtrack/error.h"
 
 int main(int argc, char** argv) {
+  // A write past the file size limit (ulimit -f) raises SIGXFSZ, which by default kills the
+  // process mid-write and leaves temporary or truncated files behind. Ignored, the write fails
+  // with EFBIG instead, and the writers report it and clean up like a full disk.
+  std::signal(SIGXFSZ, SIG_IGN);
   CLI::App app{"handtrack: real-time markerless hand tracking from RGB and depth cameras "
                "(Sridhar et al., ICCV 2013)",
                "handtrack"};

@@ -7,6 +7,7 @@
 #include <fstream>
 #include <sstream>
 #include <unistd.h>
+#include <utility>
 
 #include <opencv2/core.hpp>
 
@@ -46,23 +47,60 @@ std::string ReadFileText(const std::string& path) {
   return ss.str();
 }
 
-void WriteFileAtomically(const std::string& path, std::string_view content) {
-  const std::string tmp = path + ".tmp." + std::to_string(::getpid());
-  {
-    std::ofstream out(tmp, std::ios::binary | std::ios::trunc);
-    if (!out) throw Error(path + ": cannot write (" + std::strerror(errno) + ")");
-    out.write(content.data(), static_cast<std::streamsize>(content.size()));
-    out.flush();
-    if (!out) {
-      std::remove(tmp.c_str());
-      throw Error(path + ": write failed (disk full?)");
-    }
+AtomicFile::AtomicFile(std::string path, const std::string& flag)
+    : path_(std::move(path)), tmp_(path_ + ".tmp." + std::to_string(::getpid())) {
+  errno = 0;
+  out_.open(tmp_, std::ios::binary | std::ios::trunc);
+  if (!out_) {
+    const std::string reason = errno != 0 ? std::strerror(errno) : "cannot create a file there";
+    throw Error(path_ + ": cannot write (" + reason + ")" + (flag.empty() ? "" : " (" + flag + ")"));
   }
-  if (std::rename(tmp.c_str(), path.c_str()) != 0) {
+}
+
+AtomicFile::~AtomicFile() {
+  if (done_) return;
+  out_.close();
+  std::remove(tmp_.c_str());
+}
+
+void AtomicFile::Fail() {
+  // errno still holds the failed write's reason (ENOSPC, EFBIG) unless a later call reset it.
+  const std::string reason = errno != 0 ? std::strerror(errno) : "disk full or file size limit?";
+  done_ = true;
+  out_.close();
+  std::remove(tmp_.c_str());
+  throw Error(path_ + ": write failed (" + reason + "); the file was not written");
+}
+
+void AtomicFile::Check() {
+  if (done_) throw Error(path_ + ": written after Commit");
+  if (!out_) Fail();
+}
+
+void AtomicFile::Flush() {
+  Check();  // a write that already failed: errno still says why
+  errno = 0;
+  out_.flush();
+  if (!out_) Fail();
+}
+
+void AtomicFile::Commit() {
+  Flush();
+  out_.close();
+  if (!out_) Fail();
+  done_ = true;
+  if (std::rename(tmp_.c_str(), path_.c_str()) != 0) {
     const std::string reason = std::strerror(errno);
-    std::remove(tmp.c_str());
-    throw Error(path + ": cannot replace (" + reason + ")");
+    std::remove(tmp_.c_str());
+    throw Error(path_ + ": cannot replace (" + reason + ")");
   }
+}
+
+void WriteFileAtomically(const std::string& path, std::string_view content) {
+  AtomicFile file(path);
+  errno = 0;
+  file.stream().write(content.data(), static_cast<std::streamsize>(content.size()));
+  file.Commit();
 }
 
 cv::FileStorage OpenForRead(std::string_view text, const std::string& source) {

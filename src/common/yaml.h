@@ -2,6 +2,7 @@
 
 #include <Eigen/Core>
 #include <opencv2/core/persistence.hpp>
+#include <fstream>
 #include <string>
 #include <string_view>
 
@@ -14,8 +15,42 @@ namespace handtrack::yaml {
 std::string ReadFileText(const std::string& path);
 
 // Writes `content` to a temporary file beside `path`, then renames it over `path`, so an existing
-// file is never left half written. Throws Error naming the path.
+// file is never left half written. Throws Error naming the path and the reason (a full disk, a
+// file size limit), and removes the temporary (AtomicFile).
 void WriteFileAtomically(const std::string& path, std::string_view content);
+
+// A file written through a temporary beside it, `<path>.tmp.<pid>`, renamed over `path` by
+// Commit only: a reader never sees it half written, and a write that fails (a full disk, a file
+// size limit) leaves `path` as it was. The temporary is created at construction, so an unwritable
+// path is refused before any work; it is removed when the object goes without Commit.
+class AtomicFile {
+ public:
+  // Throws Error("<path>: cannot write (<reason>)"); `flag` (e.g. "--out"), when given, is named
+  // too.
+  explicit AtomicFile(std::string path, const std::string& flag = "");
+  ~AtomicFile();
+  AtomicFile(const AtomicFile&) = delete;
+  AtomicFile& operator=(const AtomicFile&) = delete;
+
+  std::ostream& stream() { return out_; }
+  const std::string& path() const { return path_; }
+  // Throws as Flush does when a write so far failed, without writing out the buffer: to stop at
+  // the first failed write, while errno still tells why.
+  void Check();
+  // Writes out what is buffered; throws Error naming the path and the reason (e.g. "File too
+  // large") when any write so far failed, and removes the temporary. Lets several files be
+  // checked before the first is renamed.
+  void Flush();
+  // Flush, then renames the temporary over `path`.
+  void Commit();
+
+ private:
+  [[noreturn]] void Fail();
+
+  std::string path_, tmp_;
+  std::ofstream out_;
+  bool done_ = false;
+};
 
 // Parses YAML text. Throws Error("<source>: not valid YAML (<parser message>)") on a truncated or
 // malformed file, and Error("<source>: empty file") on an empty one.
