@@ -12,7 +12,6 @@
 #include <numbers>
 #include <fstream>
 #include <nlohmann/json.hpp>
-#include <opencv2/imgcodecs.hpp>
 
 #include "app/commands.h"
 #include "app/overlay.h"
@@ -22,6 +21,7 @@
 #include "eval/evaluation.h"
 #include "eval/report_io.h"
 #include "generative/hsv_image.h"
+#include "io/dataset.h"
 #include "io/poses_csv.h"
 #include "io/pos3d.h"
 #include "gpu/backend.h"
@@ -157,7 +157,7 @@ int RunDemo(const DemoOptions& o) {
     cv::Mat image(camera.height, camera.width, CV_8UC3, cv::Scalar(48, 48, 48));
     DrawModelOverlay(hand, camera, &image);
     const std::string path = (std::filesystem::path(o.out) / "model" / (camera.name + ".png")).string();
-    if (!cv::imwrite(path, image)) throw Error(path + ": cannot write image");
+    WritePng(path, image);
     std::cout << "  wrote " << path << "\n";
     if (first_rgb.empty() && camera.kind == CameraKind::kRgb) first_rgb = image;
   }

@@ -26,7 +26,8 @@ struct SynthOptions {
 };
 
 // Renders the sequence into o.out (the dataset layout of DESIGN.md). Returns the exit status;
-// throws handtrack::Error on bad input before anything is written.
+// throws handtrack::Error on bad input before anything is written, and on a failed write an Error
+// that says how many frames were written (the directory then has no frames.csv: incomplete).
 int RunSynth(const SynthOptions& o);
 
 }  // namespace handtrack::app

@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
-#include <opencv2/imgcodecs.hpp>
 
 #include "app/commands.h"
 #include "app/synth.h"
@@ -121,10 +120,11 @@ void WriteBackgrounds(const Renderer& renderer, const Rig& rig, const std::strin
   // The static background of every RGB camera without the hand, as the paper records it: the
   // image SoG drops the leaves that match it.
   const std::filesystem::path dir = std::filesystem::path(out) / "background";
-  std::filesystem::create_directories(dir);
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error(dir.string() + ": cannot create (" + ec.message() + ")");
   for (int c : rig.RgbCameraIndices()) {
-    const std::string path = (dir / (rig.cameras[c].name + ".png")).string();
-    if (!cv::imwrite(path, renderer.Background(c))) throw Error(path + ": cannot write image");
+    WritePng((dir / (rig.cameras[c].name + ".png")).string(), renderer.Background(c));
   }
 }
 
@@ -150,20 +150,29 @@ int RunSynth(const SynthOptions& o) {
   const Renderer renderer(seq.model, rig, render_options, o.seed);
   DatasetWriter writer;
   writer.Open(o.out, rig, &seq.model, o.force);
-  WriteBackgrounds(renderer, rig, o.out);
 
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<int> rgb_cameras = rig.RgbCameraIndices();
-  for (size_t f = 0; f < seq.poses.size(); ++f) {
-    const Pose* previous = f > 0 ? &seq.poses[f - 1] : nullptr;
-    const RenderedFrame frame = renderer.Render(seq.poses[f], static_cast<int>(f), previous);
-    std::vector<cv::Mat> rgb;
-    for (int c : rgb_cameras) rgb.push_back(frame.rgb[c]);
-    const std::vector<double> timestamps(rig.cameras.size(), static_cast<double>(f) / o.fps);
-    writer.WriteFrame(static_cast<int>(f), rgb, frame.depth, timestamps);
+  size_t written = 0;
+  try {
+    WriteBackgrounds(renderer, rig, o.out);
+    for (size_t f = 0; f < seq.poses.size(); ++f) {
+      const Pose* previous = f > 0 ? &seq.poses[f - 1] : nullptr;
+      const RenderedFrame frame = renderer.Render(seq.poses[f], static_cast<int>(f), previous);
+      std::vector<cv::Mat> rgb;
+      for (int c : rgb_cameras) rgb.push_back(frame.rgb[c]);
+      const std::vector<double> timestamps(rig.cameras.size(), static_cast<double>(f) / o.fps);
+      writer.WriteFrame(static_cast<int>(f), rgb, frame.depth, timestamps);
+      ++written;
+    }
+    writer.WriteAnnotations(seq.sites, seq.poses);
+    writer.Finish();
+  } catch (const Error& e) {
+    // frames.csv is written last (DatasetWriter::Finish), so the directory does not read as a
+    // dataset; say how far it got.
+    throw Error(std::string(e.what()) + "; " + std::to_string(written) + " of " + std::to_string(seq.poses.size()) +
+                " frames written, " + o.out + " is incomplete (no frames.csv)");
   }
-  writer.WriteAnnotations(seq.sites, seq.poses);
-  writer.Finish();
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::cout << std::fixed << std::setprecision(1) << "wrote " << seq.poses.size() << " frames of "
             << rig.cameras.size() << " cameras to " << o.out << " (" << seq.poses.size() / std::max(s, 1e-9)

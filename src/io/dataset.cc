@@ -39,17 +39,6 @@ std::vector<std::string> FramesCsvHeader(const Rig& rig) {
   return header;
 }
 
-void WritePng(const fs::path& path, const cv::Mat& image) {
-  bool ok = false;
-  std::string reason = "cv::imwrite failed (disk full or not writable?)";
-  try {
-    ok = cv::imwrite(path.string(), image);
-  } catch (const cv::Exception& e) {
-    reason = e.err;
-  }
-  if (!ok) throw Error(path.string() + ": cannot write PNG (" + reason + ")");
-}
-
 void CheckImage(const cv::Mat& image, const Camera& camera, int type, const char* what) {
   if (image.type() != type || image.cols != camera.width || image.rows != camera.height) {
     throw Error("dataset frame: camera '" + camera.name + "' image is " + SizeText(image.cols, image.rows) +
@@ -143,6 +132,16 @@ std::vector<CsvRow> ParseFramesCsv(const fs::path& path, const Rig& rig) {
 
 }  // namespace
 
+void WritePng(const std::string& path, const cv::Mat& image) {
+  std::vector<uint8_t> png;
+  try {
+    if (!cv::imencode(".png", image, png)) throw Error(path + ": cannot encode PNG");
+  } catch (const cv::Exception& e) {
+    throw Error(path + ": cannot encode PNG (" + e.err + ")");
+  }
+  yaml::WriteFileAtomically(path, std::string_view(reinterpret_cast<const char*>(png.data()), png.size()));
+}
+
 std::string FrameFileName(int index) {
   char name[32];
   std::snprintf(name, sizeof(name), "%06d.png", index);
@@ -184,11 +183,11 @@ void DatasetWriter::WriteFrame(int index, const std::vector<cv::Mat>& rgb, const
   for (size_t k = 0; k < rgb.size(); ++k) {
     const Camera& camera = rig_.cameras[rgb_cameras[k]];
     CheckImage(rgb[k], camera, CV_8UC3, "8-bit 3-channel");
-    WritePng(RgbFolder(dir_, camera) / FrameFileName(index), rgb[k]);
+    WritePng((RgbFolder(dir_, camera) / FrameFileName(index)).string(), rgb[k]);
   }
   if (rig_.DepthCameraIndex() >= 0) {
     CheckImage(depth, rig_.cameras[rig_.DepthCameraIndex()], CV_16UC1, "16-bit 1-channel");
-    WritePng(DepthFolder(dir_) / FrameFileName(index), depth);
+    WritePng((DepthFolder(dir_) / FrameFileName(index)).string(), depth);
   }
   frames_.push_back(index);
   timestamps_.push_back(timestamps);

@@ -136,6 +136,11 @@ class DatasetReader {
   std::string warning_;
 };
 
+// Encodes `image` as PNG in memory and writes it through a temporary file renamed over `path`, so
+// that a PNG on disk is whole or absent (a full disk or a file size limit leaves no truncated
+// one). Throws handtrack::Error naming the path and the reason.
+void WritePng(const std::string& path, const cv::Mat& image);
+
 // The file name of frame `index`: "%06d.png".
 std::string FrameFileName(int index);
 

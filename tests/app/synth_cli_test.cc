@@ -4,8 +4,11 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
 
 #include "app/cli_util.h"
+#include "handtrack/error.h"
 #include "io/dataset.h"
 #include "io/pos3d.h"
 #include "io/poses_csv.h"
@@ -138,6 +141,39 @@ TEST(SynthCli, RefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFiles) {
   ASSERT_EQ(forced.status, 0) << forced.err;
   EXPECT_EQ(testing::Slurp(out / "notes.txt"), "mine");
   EXPECT_TRUE(fs::exists(out / "frames.csv"));
+}
+
+// Every file in `dir` (recursively) whose name has ".tmp." in it: a writer's temporary left behind.
+std::vector<std::string> Temporaries(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (entry.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(entry.path().string());
+  }
+  return out;
+}
+
+// Under a file size limit (ulimit -f, 512-byte blocks in sh) that the images exceed, the write
+// fails instead of SIGXFSZ killing the command: one line naming the file, how many frames were
+// written, no temporary, no truncated image, and no frames.csv, so the directory does not read as
+// a dataset.
+TEST(SynthCli, AFileSizeLimitIsAWriteErrorThatSaysHowFarItGot) {
+  const fs::path out = TempDir("synth_fsize") / "seq";
+  const auto r = RunHandtrack("synth --motion pinch --frames 3 --cameras 1 --out " + out.string(), "ulimit -f 40;");
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err.rfind("handtrack: error: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("File too large"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("0 of 3 frames written, " + out.string() + " is incomplete (no frames.csv)"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(out / "frames.csv"));
+  EXPECT_EQ(Temporaries(out), std::vector<std::string>());
+  for (const auto& entry : fs::recursive_directory_iterator(out)) {
+    if (entry.path().extension() == ".png") {
+      EXPECT_FALSE(cv::imread(entry.path().string(), cv::IMREAD_UNCHANGED).empty()) << "a truncated " << entry.path();
+    }
+  }
+  DatasetReader reader;
+  EXPECT_THROW(reader.Open(out.string()), Error);
 }
 
 TEST(SynthCli, BadInputIsOneLineNamingIt) {
