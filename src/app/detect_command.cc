@@ -3,7 +3,6 @@
 // palm frame of every frame.
 #include <cmath>
 #include <filesystem>
-#include <fstream>
 #include <iomanip>
 #include <iostream>
 #include <memory>
@@ -11,6 +10,7 @@
 #include <opencv2/imgcodecs.hpp>
 
 #include "app/commands.h"
+#include "common/yaml.h"
 #include "discriminative/discriminative_config.h"
 #include "discriminative/discriminative_estimator.h"
 #include "gpu/backend.h"
@@ -73,11 +73,14 @@ cv::Mat ReadDepthPng(const std::string& path) {
   return image;
 }
 
+// Both files are written to temporaries and renamed over --out and --palm-out by Close, after
+// every frame: a failure on the way (a frame that does not decode, a full disk) leaves neither
+// half written, and files from an earlier run as they were.
 class Writers {
  public:
-  Writers(const std::string& out, const std::string& palm_out) : det_(out), palm_(palm_out) {
-    if (!det_) throw Error(out + ": cannot write (--out)");
-    if (!palm_) throw Error(palm_out + ": cannot write (--palm-out)");
+  Writers(const std::string& out, const std::string& palm_out)
+      : det_file_(out, "--out"), palm_file_(palm_out, "--palm-out"), det_(det_file_.stream()),
+        palm_(palm_file_.stream()) {
     det_ << "frame,u,v,x_mm,y_mm,z_mm,score,finger\n";
     palm_ << "frame,hand,x_mm,y_mm,z_mm,finger_axis_x,finger_axis_y,finger_axis_z,"
              "normal_x,normal_y,normal_z,confidence,retrieval_distance_mm,fixed_fingers\n";
@@ -105,16 +108,22 @@ class Writers {
     } else {
       palm_ << ",,,,,,,,,,,,\n";
     }
+    // A full disk stops the run at once, not after the last frame.
+    det_file_.Check();
+    palm_file_.Check();
   }
-  void Close(const std::string& out, const std::string& palm_out) {
-    det_.close();
-    palm_.close();
-    if (!det_) throw Error(out + ": write failed");
-    if (!palm_) throw Error(palm_out + ": write failed");
+  // Both are checked before either is renamed.
+  void Close() {
+    det_file_.Flush();
+    palm_file_.Flush();
+    det_file_.Commit();
+    palm_file_.Commit();
   }
 
  private:
-  std::ofstream det_, palm_;
+  yaml::AtomicFile det_file_, palm_file_;
+  std::ostream& det_;
+  std::ostream& palm_;
 };
 
 Backend OpenBackend(const std::string& name, std::unique_ptr<gpu::Context>* context) {
@@ -135,6 +144,10 @@ Backend OpenBackend(const std::string& name, std::unique_ptr<gpu::Context>* cont
 
 int RunDetect(const DetectOptions& o) {
   if (o.out.empty()) throw Error("--out: the detections file is required");
+  const std::string palm_out = o.palm_out.empty() ? DefaultPalmPath(o.out) : o.palm_out;
+  if (std::filesystem::path(palm_out).lexically_normal() == std::filesystem::path(o.out).lexically_normal()) {
+    throw Error("--palm-out: " + palm_out + " is the --out file too; give the palm frames a file of their own");
+  }
   if (o.dir.empty() == o.depth_png.empty()) {
     throw Error("give either a dataset DIR or --depth PNG (with --fx --fy --cx --cy)");
   }
@@ -166,7 +179,6 @@ int RunDetect(const DetectOptions& o) {
   const Backend backend = OpenBackend(o.backend, &context);
   DiscriminativeEstimator estimator(model, detector, options, backend, context.get());
 
-  const std::string palm_out = o.palm_out.empty() ? DefaultPalmPath(o.out) : o.palm_out;
   Writers writers(o.out, palm_out);
   int frames = 0, hands = 0, candidates = 0;
   double total_ms = 0;
@@ -191,7 +203,7 @@ int RunDetect(const DetectOptions& o) {
       record(reader.frame_index(i), estimator.Estimate(set.depth, camera));
     }
   }
-  writers.Close(o.out, palm_out);
+  writers.Close();
   std::cout << "detect: " << frames << " frame(s), hand in " << hands << ", " << candidates
             << " fingertip candidate(s); " << std::fixed << std::setprecision(2)
             << (frames ? total_ms / frames : 0.0) << " ms per frame (" << BackendName(backend)

@@ -6,6 +6,8 @@
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <sstream>
+#include <string>
+#include <vector>
 
 #include "cli_util.h"
 #include "discriminative/fingertip_detector.h"
@@ -81,6 +83,76 @@ TEST(DetectCliTest, AllZeroDepthGivesAnEmptyResult) {
   EXPECT_EQ(Slurp(out), "frame,u,v,x_mm,y_mm,z_mm,score,finger\n");
   const std::string palm = Slurp(dir / "d.palm.csv");
   EXPECT_NE(palm.find("\n0,0,"), std::string::npos) << palm;
+}
+
+// Every file under `dir` whose name has ".tmp." in it: a writer's temporary left behind.
+std::vector<std::string> Temporaries(const std::filesystem::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : std::filesystem::recursive_directory_iterator(dir)) {
+    if (entry.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(entry.path().string());
+  }
+  return out;
+}
+
+// A frame that fails half way through a dataset leaves neither output half written: a D.csv from
+// an earlier run is as it was, and no D.palm.csv or temporary appears.
+TEST(DetectCliTest, AFailureMidwayLeavesBothFilesAsTheyWere) {
+  const auto dir = TempDir("detect_midway");
+  const std::filesystem::path seq = dir / "seq";
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 3 --cameras 1 --out " + seq.string()).status, 0);
+  const std::filesystem::path broken = seq / "depth" / "000002.png";
+  const std::string png = Slurp(broken);
+  std::ofstream(broken, std::ios::binary | std::ios::trunc) << png.substr(0, png.size() / 2);
+  const std::string out = (dir / "d.csv").string();
+  std::ofstream(out) << "previous run\n";
+  const auto r = RunHandtrack("detect " + seq.string() + " --out " + out + " --detector " + NullDetector(dir),
+                              "HANDTRACK_CACHE_DIR=" + (dir / "cache").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find(broken.string()), std::string::npos) << r.err;
+  EXPECT_EQ(Slurp(out), "previous run\n");
+  EXPECT_FALSE(std::filesystem::exists(dir / "d.palm.csv"));
+  EXPECT_EQ(Temporaries(dir), std::vector<std::string>());
+}
+
+// Both files go through temporaries of their own: one path for both is refused up front.
+TEST(DetectCliTest, PalmOutThatIsTheOutFileIsRefused) {
+  const auto dir = TempDir("detect_same_out");
+  const std::string png = (dir / "depth.png").string();
+  cv::imwrite(png, cv::Mat(240, 320, CV_16UC1, cv::Scalar(0)));
+  const std::string out = (dir / "d.csv").string();
+  const auto r = RunHandtrack("detect --depth " + png + kIntrinsics + " --out " + out + " --palm-out " +
+                              (dir / "." / "d.csv").string() + " --detector " + NullDetector(dir));
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find("--palm-out: "), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+}
+
+// Under a file size limit (ulimit -f, 512-byte blocks in sh) smaller than the output, the write
+// fails instead of SIGXFSZ killing the command half way: one line naming the file and the
+// reason, status 1, and no temporary or output left.
+TEST(DetectCliTest, AFileSizeLimitIsAWriteErrorAndLeavesNoTemporary) {
+  const auto dir = TempDir("detect_fsize");
+  const std::filesystem::path seq = dir / "seq";
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 12 --cameras 1 --out " + seq.string()).status, 0);
+  const std::string out = (dir / "d.csv").string();
+  const std::string cache = "HANDTRACK_CACHE_DIR=" + (dir / "cache").string();
+  // Unlimited first: the outputs' size, and the finger databases' cache (its write would fail
+  // under the limit too, with a warning of its own).
+  const auto unlimited = RunHandtrack("detect " + seq.string() + " --out " + out, cache);
+  ASSERT_EQ(unlimited.status, 0) << unlimited.err;
+  ASSERT_GT(std::filesystem::file_size(dir / "d.palm.csv"), 1024u) << "the limit must be below the output";
+  std::filesystem::remove(out);
+  std::filesystem::remove(dir / "d.palm.csv");
+  const auto r = RunHandtrack("detect " + seq.string() + " --out " + out, "ulimit -f 1; " + cache);
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err.rfind("handtrack: error: " + (dir / "d").string(), 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("File too large"), std::string::npos) << r.err;
+  EXPECT_FALSE(std::filesystem::exists(out));
+  EXPECT_FALSE(std::filesystem::exists(dir / "d.palm.csv"));
+  EXPECT_EQ(Temporaries(dir), std::vector<std::string>());
 }
 
 // NYU test frame 1 (640x480 Kinect, hand at about 750 mm; the depth is encoded in G and B of an
