@@ -1,5 +1,6 @@
 #include "common/yaml.h"
 
+#include <algorithm>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -192,6 +193,64 @@ std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::st
   if (node.empty() || node.isNone()) return fallback;
   if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
   return static_cast<std::string>(node);
+}
+
+namespace {
+
+// Optimal string alignment distance: insertions, deletions, substitutions and transpositions of
+// neighbours ("iteratoins" is one edit from "iterations").
+size_t EditDistance(std::string_view a, std::string_view b) {
+  std::vector<std::vector<size_t>> d(a.size() + 1, std::vector<size_t>(b.size() + 1));
+  for (size_t i = 0; i <= a.size(); ++i) d[i][0] = i;
+  for (size_t j = 0; j <= b.size(); ++j) d[0][j] = j;
+  for (size_t i = 1; i <= a.size(); ++i) {
+    for (size_t j = 1; j <= b.size(); ++j) {
+      const size_t cost = a[i - 1] == b[j - 1] ? 0 : 1;
+      d[i][j] = std::min({d[i - 1][j] + 1, d[i][j - 1] + 1, d[i - 1][j - 1] + cost});
+      if (i > 1 && j > 1 && a[i - 1] == b[j - 2] && a[i - 2] == b[j - 1]) {
+        d[i][j] = std::min(d[i][j], d[i - 2][j - 2] + 1);
+      }
+    }
+  }
+  return d[a.size()][b.size()];
+}
+
+}  // namespace
+
+std::string DidYouMean(std::string_view key, const std::vector<std::string>& known) {
+  const std::string* best = nullptr;
+  size_t best_distance = 0;
+  for (const std::string& k : known) {
+    const size_t distance = EditDistance(key, k);
+    if (best == nullptr || distance < best_distance) {
+      best = &k;
+      best_distance = distance;
+    }
+  }
+  // Close: at most a third of the key's letters changed (and at least two edits allowed), so that
+  // "colour_radus" finds "colour_radius" but "foo" does not find "grow".
+  if (best == nullptr || best_distance > std::max<size_t>(2, key.size() / 3)) return "";
+  return " (did you mean '" + *best + "'?)";
+}
+
+void CheckKeys(const cv::FileNode& map, const std::vector<std::string>& known, const std::string& where) {
+  if (!map.isMap()) return;
+  for (const cv::FileNode& entry : map) {
+    const std::string key = entry.name();
+    if (std::find(known.begin(), known.end(), key) != known.end()) continue;
+    std::string hint = DidYouMean(key, known);
+    if (hint.empty() && !known.empty()) {
+      hint = " (known keys:";
+      for (size_t i = 0; i < known.size(); ++i) hint += (i ? ", " : " ") + known[i];
+      hint += ")";
+    }
+    throw Error(where + ": unknown key '" + key + "'" + hint);
+  }
+}
+
+void CheckKeys(const cv::FileNode& map, std::initializer_list<std::string_view> known,
+               const std::string& where) {
+  CheckKeys(map, std::vector<std::string>(known.begin(), known.end()), where);
 }
 
 void WriteVector3(cv::FileStorage& fs, const char* key, const Eigen::Vector3d& v) {

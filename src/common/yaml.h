@@ -3,8 +3,10 @@
 #include <Eigen/Core>
 #include <opencv2/core/persistence.hpp>
 #include <fstream>
+#include <initializer_list>
 #include <string>
 #include <string_view>
+#include <vector>
 
 // Reading and writing the project's YAML files (hand models, rigs, configs) with OpenCV's
 // FileStorage, with errors that name the file and the field. `where` is the context prefix of every
@@ -72,6 +74,18 @@ double ReadDoubleOr(const cv::FileNode& map, const char* key, double fallback,
                     const std::string& where);
 std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::string& fallback,
                          const std::string& where);
+
+// Refuses a key of `map` that the loader does not read, so that a typo is an error rather than a
+// default used in silence. Throws Error("<where>: unknown key 'max_iteratons' (did you mean
+// 'max_iterations'?)") with the nearest of `known` by edit distance, or the list of `known` when
+// none is close. Does nothing when `map` is not a map (the loader reports that).
+void CheckKeys(const cv::FileNode& map, const std::vector<std::string>& known, const std::string& where);
+void CheckKeys(const cv::FileNode& map, std::initializer_list<std::string_view> known,
+               const std::string& where);
+
+// " (did you mean 'max_iterations'?)" for the nearest of `known` to `key` when it is close (a few
+// edits), else "".
+std::string DidYouMean(std::string_view key, const std::vector<std::string>& known);
 
 // Writes a 3-vector as a flow sequence [x, y, z] under `key`.
 void WriteVector3(cv::FileStorage& fs, const char* key, const Eigen::Vector3d& v);

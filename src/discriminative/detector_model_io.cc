@@ -1,6 +1,8 @@
 // Detector model files (YAML through cv::FileStorage; layout in config/fingertip_detector.yaml).
 #include <cmath>
 #include <filesystem>
+#include <string>
+#include <vector>
 #include <opencv2/core.hpp>
 
 #include "common/yaml.h"
@@ -96,6 +98,22 @@ TipDepthRegressor ReadTipDepth(const cv::FileNode& root, const std::string& wher
   return r;
 }
 
+// Every key a model file of some format version has (the comments: the version that added
+// them). An older file may carry a later version's fields, which its version ignores; any other
+// key is refused, a typo would otherwise leave a field at its default.
+void CheckKeys(const cv::FileNode& root, const std::string& where) {
+  yaml::CheckKeys(root,
+                  {"format_version", "trained_with", "window_size", "cell_size", "block_size", "block_stride",
+                   "bins", "l2hys_threshold", "window_mm", "depth_range_mm", "tip_depth_offset_mm", "threshold",
+                   "scale_factors", "svm_bias", "svm_weights",
+                   "signed_gradient",                                                    // 2
+                   "ranker_trees", "ranker_bias", "ranker_threshold", "ranker_nodes",  // 3
+                   "ranker_input",                                                       // 4
+                   "tip_depth_trees", "tip_depth_bias", "tip_depth_nodes",              // 5
+                   "near_palm_mm", "near_palm_threshold"},                               // 6
+                  where);
+}
+
 void WriteTrees(const std::vector<RankerTree>& trees, const std::string& prefix, cv::FileStorage& fs) {
   fs << prefix + "_nodes" << "[:";
   for (const RankerTree& t : trees) {
@@ -131,6 +149,7 @@ DetectorModel ParseDetectorModel(const std::string& text, const std::string& sou
     throw Error(w + ": format_version " + std::to_string(version) + " is not supported (expected 1 to " +
                 std::to_string(kDetectorModelFormatVersion) + "); retrain with handtrack train-detector");
   }
+  CheckKeys(root, w);
   DetectorModel m;
   m.source = source;
   m.hog.window_size = yaml::ReadInt(root, "window_size", w);

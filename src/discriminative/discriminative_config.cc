@@ -1,5 +1,8 @@
 #include "discriminative/discriminative_config.h"
 
+#include <string>
+#include <vector>
+
 #include "common/yaml.h"
 #include "handtrack/embedded/discriminative_yaml.h"
 #include "handtrack/error.h"
@@ -7,12 +10,14 @@
 namespace handtrack {
 namespace {
 
-// One section of the file: optional fields with range checks that name the field.
+// One section of the file: optional fields with range checks that name the field. Remembers the
+// keys it was asked for, so that CheckKeys can refuse any other (a typo).
 class Section {
  public:
   Section(const cv::FileStorage& fs, const char* name, const std::string& source)
-      : node_(fs[name]), where_(source + ": " + name) {}
+      : node_(fs[name]), name_(name), where_(source + ": " + name) {}
   void Double(const char* key, double* value, double lo, double hi) {
+    keys_.emplace_back(key);
     if (node_.empty()) return;
     const double v = yaml::ReadDoubleOr(node_, key, *value, where_);
     if (!(v >= lo && v <= hi)) {
@@ -33,13 +38,18 @@ class Section {
     *value = v == 1;
   }
   void Vector(const char* key, Eigen::Vector3d* value) {
+    keys_.emplace_back(key);
     if (!node_.empty() && !node_[key].empty()) *value = yaml::ReadVector3(node_, key, where_);
   }
   const std::string& where() const { return where_; }
+  void CheckKeys() const { yaml::CheckKeys(node_, keys_, where_); }
+  const std::string& name() const { return name_; }
 
  private:
   cv::FileNode node_;
+  std::string name_;
   std::string where_;
+  std::vector<std::string> keys_;
 };
 
 constexpr double kBig = 1e6;
@@ -96,6 +106,11 @@ DiscriminativeOptions ParseDiscriminativeConfig(std::string_view text, const std
 
   Section db(fs, "databases", source);
   db.Int("levels", &o.databases.levels, 2, 32);
+  // Unknown sections, then unknown keys in the known ones.
+  std::vector<std::string> sections;
+  for (const Section* section : {&seg, &palm, &ret, &db}) sections.push_back(section->name());
+  yaml::CheckKeys(fs.root(), sections, source);
+  for (const Section* section : {&seg, &palm, &ret, &db}) section->CheckKeys();
   return o;
 }
 

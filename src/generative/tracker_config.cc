@@ -1,6 +1,8 @@
 #include "generative/tracker_config.h"
 
 #include <cmath>
+#include <string>
+#include <vector>
 
 #include "common/yaml.h"
 #include "handtrack/embedded/tracker_yaml.h"
@@ -10,14 +12,16 @@
 namespace handtrack {
 namespace {
 
-// Reads section.key into *value when present and checks lower <= value (<= upper).
+// Reads section.key into *value when present and checks lower <= value (<= upper). Remembers the
+// keys it was asked for, so that CheckKeys can refuse any other (a typo).
 class SectionReader {
  public:
   SectionReader(const cv::FileStorage& fs, const char* section, const std::string& source)
-      : node_(fs[section]), where_(source + ": " + section) {
+      : node_(fs[section]), name_(section), where_(source + ": " + section) {
     if (!node_.empty() && !node_.isNone() && !node_.isMap()) throw Error(where_ + " must be a map");
   }
   void Read(const char* key, double* value, double lower, double upper = HUGE_VAL) {
+    keys_.emplace_back(key);
     if (node_.empty() || node_.isNone()) return;
     const double v = yaml::ReadDoubleOr(node_, key, *value, where_);
     if (!(v >= lower && v <= upper)) {
@@ -38,10 +42,14 @@ class SectionReader {
     if (v != std::floor(v)) throw Error(where_ + "." + key + " must be an integer");
     *value = static_cast<int>(v);
   }
+  void CheckKeys() const { yaml::CheckKeys(node_, keys_, where_); }
+  const std::string& name() const { return name_; }
 
  private:
   cv::FileNode node_;
+  std::string name_;
   std::string where_;
+  std::vector<std::string> keys_;
 };
 
 bool PowerOfTwo(int n) { return n > 0 && (n & (n - 1)) == 0; }
@@ -91,6 +99,11 @@ TrackerConfig ParseTrackerConfig(std::string_view text, const std::string& sourc
   tips.Read("sigma_per_radius", &c.fingertips.sigma_per_radius, 1e-6);
   SectionReader search(fs, "search", source);
   search.Read("fingers_per_frame", &c.search.fingers_per_frame, 0, kNumFingers);
+  // Unknown sections, then unknown keys in the known ones.
+  std::vector<std::string> sections;
+  for (const SectionReader* section : {&q, &e, &o, &f, &tips, &search}) sections.push_back(section->name());
+  yaml::CheckKeys(fs.root(), sections, source);
+  for (const SectionReader* section : {&q, &e, &o, &f, &tips, &search}) section->CheckKeys();
   return c;
 }
 

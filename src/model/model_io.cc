@@ -109,6 +109,10 @@ NamedBone ReadBone(const cv::FileNode& node, const std::string& where) {
   b.abd_param = ReadJointParam(node, "abd_param", where);
   b.radius_proximal = ReadPositive(node, "radius_proximal", where);
   b.radius_distal = ReadPositive(node, "radius_distal", where);
+  yaml::CheckKeys(node,
+                  {"name", "parent", "offset", "rest_rotation_deg", "length", "flex_param", "abd_param",
+                   "radius_proximal", "radius_distal"},
+                  where);
   return out;
 }
 
@@ -213,7 +217,10 @@ std::array<ParamLimit, kNumParams> ReadLimits(const cv::FileNode& root, const st
   for (const cv::FileNode& entry : map) {
     const std::string name = entry.name();
     const int k = ParamIndex(name);
-    if (k < 0) throw Error(where + ": unknown parameter '" + name + "'");
+    if (k < 0) {
+      const std::vector<std::string> known(kParamNames.begin(), kParamNames.end());
+      throw Error(where + ": unknown parameter '" + name + "'" + yaml::DidYouMean(name, known));
+    }
     const Eigen::MatrixXd range = yaml::ReadMatrix(map, name.c_str(), 2, 1, where);
     if (range(0) > range(1)) {
       throw Error(where + ": " + name + ": lower (" + Num(range(0)) + ") > upper (" +
@@ -244,6 +251,7 @@ std::vector<ModelGaussian> ReadGaussians(const cv::FileNode& root, const HandMod
     g.sigma = ReadPositive(node, "sigma", where);
     g.colour_rgb = ReadColour(node, "colour_rgb", where);
     g.weight = ReadPositive(node, "weight", where);
+    yaml::CheckKeys(node, {"bone", "offset", "sigma", "colour_rgb", "weight"}, where);
     out.push_back(g);
   }
   // A bone without a Gaussian is invisible to the similarity energy, so its joints could not be
@@ -297,6 +305,10 @@ HandModel ParseRoot(const cv::FileNode& root, const std::string& source) {
   }
   model.limits = ReadLimits(root, source);
   model.gaussians = ReadGaussians(root, model, source);
+  yaml::CheckKeys(root,
+                  {"format_version", "name", "handedness", "units", "palm_centre", "palm_slab_centre",
+                   "palm_half_extents", "skin_rgb", "bones", "joint_limits", "gaussians"},
+                  source);
   model.mesh = BuildHandMesh(model);
   return model;
 }

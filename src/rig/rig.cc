@@ -221,6 +221,10 @@ void ReadSource(const cv::FileNode& camera, const std::string& camera_where, Cam
   s.depth_scale_feature = yaml::ReadStringOr(node, "depth_scale_feature", "", where);
   s.frame_timeout_s = yaml::ReadDoubleOr(node, "frame_timeout_s", s.frame_timeout_s, where);
   if (!(s.frame_timeout_s > 0.0)) throw Error(where + ": field 'frame_timeout_s' must be positive");
+  yaml::CheckKeys(node,
+                  {"device_id", "serial", "address", "pixel_format", "region", "frame_rate", "trigger",
+                   "packet_size", "socket_buffer", "packet_resend", "depth_scale_feature", "frame_timeout_s"},
+                  where);
 }
 
 // The source as ReadSource reads it back: the short string form when only the device is set.
@@ -263,6 +267,10 @@ Camera ReadCamera(const cv::FileNode& node, const std::string& index_where) {
   c.t = yaml::ReadVector3(node, "translation", where);
   c.depth_unit_mm = yaml::ReadDoubleOr(node, "depth_unit_mm", 1.0, where);
   ReadSource(node, where, &c);
+  yaml::CheckKeys(node,
+                  {"name", "kind", "source", "image_width", "image_height", "depth_unit_mm", "camera_matrix",
+                   "distortion_coefficients", "rotation", "translation"},
+                  where);
   return c;  // validated with the whole rig, by ValidateRigAt
 }
 
@@ -331,6 +339,7 @@ Rig ParseRig(std::string_view text, const std::string& source) {
     rig.cameras.push_back(ReadCamera(list[static_cast<int>(i)],
                                      source + ": cameras[" + std::to_string(i) + "]"));
   }
+  yaml::CheckKeys(fs.root(), {"cameras"}, source);
   ValidateRigAt(rig, source);
   return rig;
 }

@@ -153,6 +153,29 @@ TEST_F(TrackCli, BadFlagsAreOneLineErrors) {
   }
 }
 
+// A misspelt key in --config once left its default in force in silence: now one line naming the
+// file, the section, the key and the nearest known key, and no poses written. The shipped file
+// itself loads.
+TEST_F(TrackCli, UnknownConfigKeyNamesTheKeyTheFileAndTheNearestKey) {
+  const fs::path dir = TempDir("track_config_typo");
+  std::string text = testing::Slurp(HANDTRACK_SOURCE_DIR "/config/tracker.yaml");
+  const size_t at = text.find("max_iterations:");
+  ASSERT_NE(at, std::string::npos);
+  text.replace(at, 15, "max_iteratons:");
+  const fs::path config = dir / "tracker.yaml";
+  std::ofstream(config) << text;
+  const auto r = RunHandtrack("track " + dataset_->string() + " --method sog --frames 1 --config " + config.string() +
+                              " --out " + (dir / "p.csv").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err, "handtrack: error: " + config.string() +
+                       ": optimiser: unknown key 'max_iteratons' (did you mean 'max_iterations'?)\n");
+  EXPECT_FALSE(fs::exists(dir / "p.csv"));
+  const auto shipped = RunHandtrack("track " + dataset_->string() + " --method sog --backend cpu --frames 1 --config " +
+                                    HANDTRACK_SOURCE_DIR "/config/tracker.yaml --out " + (dir / "p.csv").string());
+  EXPECT_EQ(shipped.status, 0) << shipped.err;
+}
+
 // Both fusions say per frame which estimate won, and time the depth stage.
 TEST_F(TrackCli, HybridAndGlobalImageFusionsTrackAndSayWhoWon) {
   const fs::path out = TempDir("track_fusions");

@@ -56,6 +56,23 @@ TEST(DiscriminativeConfigTest, PartialFileAndBox) {
   EXPECT_EQ(o.databases.levels, DiscriminativeOptions().databases.levels);
 }
 
+TEST(DiscriminativeConfigTest, UnknownKeysAreErrorsThatSuggestTheNearestKey) {
+  const auto message = [](const std::string& text) {
+    try {
+      ParseDiscriminativeConfig(text, "d.yaml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message("%YAML:1.0\n---\npalm_frame:\n  ransac_iteration: 10\n"),
+            "d.yaml: palm_frame: unknown key 'ransac_iteration' (did you mean 'ransac_iterations'?)");
+  EXPECT_EQ(message("%YAML:1.0\n---\nsegmentation:\n  box_mni: [ 0, 0, 0 ]\n"),
+            "d.yaml: segmentation: unknown key 'box_mni' (did you mean 'box_min'?)");
+  EXPECT_EQ(message("%YAML:1.0\n---\ndatabase:\n  levels: 4\n"),
+            "d.yaml: unknown key 'database' (did you mean 'databases'?)");
+}
+
 TEST(DiscriminativeConfigTest, BadValuesNameTheField) {
   const auto message = [](const std::string& text) {
     try {

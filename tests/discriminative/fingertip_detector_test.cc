@@ -169,6 +169,18 @@ TEST(DetectorModel, EarlierVersionsLoadAndUnknownVersionsAreErrors) {
   EXPECT_NE(no_ranker.find("r.yaml: missing field 'ranker_trees'"), std::string::npos) << no_ranker;
 }
 
+// A key no format version has is refused with the nearest known one: a misspelt field would
+// otherwise leave the model as trained with something else.
+TEST(DetectorModel, UnknownKeyIsOneClearError) {
+  const std::string path = TempPath("typo.yaml").string();
+  SaveDetectorModel(DefaultDetectorModel(), path);
+  const std::string text = yaml::ReadFileText(path);
+  const std::string e = ErrorOf([&] { ParseDetectorModel(Replaced(text, "near_palm_mm:", "near_plam_mm:"), "t.yaml"); });
+  EXPECT_EQ(e, "t.yaml: unknown key 'near_plam_mm' (did you mean 'near_palm_mm'?)");
+  const std::string extra = ErrorOf([&] { ParseDetectorModel(text + "svm_biass: 1\n", "t.yaml"); });
+  EXPECT_EQ(extra, "t.yaml: unknown key 'svm_biass' (did you mean 'svm_bias'?)");
+}
+
 // Version 3's trees knew the features before the rays and re-scored suppressed candidates;
 // version 4 says what its trees re-score.
 TEST(DetectorModel, Version3TreesReScoreSuppressedCandidates) {

@@ -505,6 +505,27 @@ TEST_F(SogTrackerVulkanTest, BothBackendsTrackTheSamePosesOnLavapipe) {
   EXPECT_GT(iterations, 8 * 10);  // the optimiser really ran
 }
 
+// A misspelt key would leave its default in force with no sign of it: refused, with the nearest
+// known key, in a section and at the top level.
+TEST(TrackerConfigTest, UnknownKeysAreErrorsThatSuggestTheNearestKey) {
+  const auto message = [](const std::string& text) {
+    try {
+      ParseTrackerConfig(text, "tracker.yaml");
+    } catch (const Error& e) {
+      return std::string(e.what());
+    }
+    return std::string("no error");
+  };
+  EXPECT_EQ(message("%YAML:1.0\n---\noptimiser:\n  max_iteratons: 5\n"),
+            "tracker.yaml: optimiser: unknown key 'max_iteratons' (did you mean 'max_iterations'?)");
+  EXPECT_EQ(message("%YAML:1.0\n---\noptimizer:\n  max_iterations: 5\n"),
+            "tracker.yaml: unknown key 'optimizer' (did you mean 'optimiser'?)");
+  EXPECT_EQ(message("%YAML:1.0\n---\nenergy:\n  colour_radius: 1.0\n  hue_wieght: 2\n"),
+            "tracker.yaml: energy: unknown key 'hue_wieght' (did you mean 'hue_weight'?)");
+  const std::string far = message("%YAML:1.0\n---\nfingertips:\n  everything: 1\n");
+  EXPECT_EQ(far, "tracker.yaml: fingertips: unknown key 'everything' (known keys: enabled, sigma_per_radius)");
+}
+
 TEST(TrackerConfigTest, DefaultsAndErrorsNameTheField) {
   const TrackerConfig c = DefaultTrackerConfig();
   EXPECT_GE(c.optimiser.max_iterations, 1);

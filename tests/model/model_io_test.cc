@@ -286,7 +286,28 @@ TEST(ModelIoErrors, MissingOrUnknownJointLimit) {
   EXPECT_EQ(ParseError(Replace(DefaultText(), "  ring_dip_flex: [ 0., 90. ]\n", "")),
             "bad_model.yaml: joint_limits: missing 'ring_dip_flex'");
   EXPECT_EQ(ParseError(Replace(DefaultText(), "ring_dip_flex: [", "ring_dop_flex: [")),
-            "bad_model.yaml: joint_limits: unknown parameter 'ring_dop_flex'");
+            "bad_model.yaml: joint_limits: unknown parameter 'ring_dop_flex' (did you mean 'ring_dip_flex'?)");
+}
+
+// A key the loader does not read is refused, naming the nearest known key: a misspelt optional
+// field (palm_slab_centre, skin_rgb) would otherwise leave its default in force in silence.
+TEST(ModelIoErrors, UnknownKeysNameTheNearestKnownOne) {
+  EXPECT_EQ(ParseError(Replace(DefaultText(), "skin_rgb: [", "skin_rbg: [")),
+            "bad_model.yaml: unknown key 'skin_rbg' (did you mean 'skin_rgb'?)");
+  EXPECT_EQ(ParseError(Replace(DefaultText(), "radius_proximal: 14., radius_distal: 14. }",
+                               "radius_proximal: 14., radius_distl: 14., radius_distal: 14. }")),
+            "bad_model.yaml: bones[0]: unknown key 'radius_distl' (did you mean 'radius_distal'?)");
+  const std::string text = DefaultText();
+  const size_t gaussians = text.find("\ngaussians:");
+  ASSERT_NE(gaussians, std::string::npos);
+  std::string in_gaussian = text;
+  const size_t weight = in_gaussian.find("weight:", gaussians);
+  ASSERT_NE(weight, std::string::npos);
+  in_gaussian.insert(weight, "wieght: 2., ");
+  const std::string message = ParseError(in_gaussian);
+  EXPECT_NE(message.find("bad_model.yaml: gaussians[0]: unknown key 'wieght' (did you mean 'weight'?)"),
+            std::string::npos)
+      << message;
 }
 
 TEST(ModelIoErrors, FlexParamMustBeAJointAngle) {

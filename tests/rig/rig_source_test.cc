@@ -126,6 +126,13 @@ TEST(RigSourceTest, RejectsNoOrTwoLookups) {
   ExpectSourceError("    source: { address: \"127.0.0.2\", serial: X1 }\n", {"source", "exactly one", "got 2"});
 }
 
+TEST(RigSourceTest, RejectsAnUnknownKeyWithTheNearestKnownOne) {
+  ExpectSourceError("    source: { address: \"127.0.0.2\", frame_rat: 30 }\n",
+                    {"source: unknown key 'frame_rat'", "did you mean 'frame_rate'"});
+  ExpectSourceError("    source: { address: \"127.0.0.2\", packet_resent: always }\n",
+                    {"unknown key 'packet_resent'", "did you mean 'packet_resend'"});
+}
+
 TEST(RigSourceTest, RejectsARegionOfAnotherSize) {
   ExpectSourceError("    source: { address: \"127.0.0.2\", region: [0, 0, 640, 480] }\n",
                     {"region", "640x480", "320x240"});

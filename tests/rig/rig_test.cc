@@ -256,6 +256,23 @@ TEST(RigTest, AcceptsFlatSequencesRowVectorsAndFourDistortionCoefficients) {
   EXPECT_DOUBLE_EQ(rig.cameras[2].depth_unit_mm, 1.0);
 }
 
+// A key the loader does not read is a typo until shown otherwise: left alone, the default would be
+// used in silence (a depth camera's scale of 1 mm, say).
+TEST(RigTest, RejectsUnknownKeysWithTheNearestKnownOne) {
+  CameraText depth = DepthText();
+  depth.extra = "    depth_unit_m: 0.1\n";
+  ExpectRigError(RigText({CameraText(), depth}),
+                 {"bad_rig.yaml: cameras[1] 'depth': unknown key 'depth_unit_m'", "did you mean 'depth_unit_mm'"});
+  CameraText rgb;
+  rgb.extra = "    rotaton: [1, 0, 0, 0, 1, 0, 0, 0, 1]\n";
+  ExpectRigError(RigText({rgb}), {"cameras[0] 'rgb0': unknown key 'rotaton'", "did you mean 'rotation'"});
+  ExpectRigError(RigText({CameraText()}) + "camera: []\n", {"bad_rig.yaml: unknown key 'camera'",
+                                                             "did you mean 'cameras'"});
+  // Far from every key: the known ones are listed instead.
+  rgb.extra = "    colour: red\n";
+  ExpectRigError(RigText({rgb}), {"unknown key 'colour'", "known keys: name, kind"});
+}
+
 TEST(RigTest, RejectsCameraMatrixWithZeroFocalLength) {
   CameraText c;
   c.K = "[0, 0, 159.5, 0, 300, 119.5, 0, 0, 1]";
