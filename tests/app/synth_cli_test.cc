@@ -243,5 +243,53 @@ TEST(ViewCli, WritesOneMosaicPerFrameAndAVideo) {
   EXPECT_TRUE(OneLine(missing.err)) << missing.err;
 }
 
+// --out under a regular file: one line naming the path, status 1 (it was an internal error).
+TEST(ViewCli, OutUnderARegularFileIsOneLineError) {
+  const fs::path dir = TempDir("view_out_file");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  std::ofstream(dir / "file.txt") << "not a folder";
+  for (const fs::path& out : {dir / "file.txt" / "mosaics", dir / "file.txt"}) {
+    const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + out.string());
+    EXPECT_EQ(r.status, 1) << r.err;
+    EXPECT_TRUE(OneLine(r.err)) << r.err;
+    EXPECT_NE(r.err.find(out.string() + ": "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(testing::Slurp(dir / "file.txt"), "not a folder");
+}
+
+// --video in a missing folder: one line that says so, before OpenCV's back-ends are asked (they
+// printed ten lines of their own and blamed the file name).
+TEST(ViewCli, VideoInAMissingFolderIsOneLineError) {
+  const fs::path dir = TempDir("view_video_folder");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  const fs::path video = dir / "missing" / "view.avi";
+  const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + (dir / "m").string() + " --video " +
+                              video.string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err.rfind("handtrack: error: " + video.string() + ": the folder " + (dir / "missing").string() +
+                        " does not exist (--video)", 0), 0u) << r.err;
+}
+
+// A mosaic that cannot be written stops the run with how many were: each one on disk is whole,
+// and the video, written only at the end, is not there at all.
+TEST(ViewCli, AFailedMosaicSaysHowManyWereWrittenAndLeavesNoVideo) {
+  const fs::path dir = TempDir("view_fail");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 3 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  fs::create_directories(dir / "m" / FrameFileName(2));  // a folder where the third mosaic goes
+  const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + (dir / "m").string() + " --video " +
+                              (dir / "view.avi").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find((dir / "m" / FrameFileName(2)).string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("; 2 of 3 mosaics written to " + (dir / "m").string() + ", no video (incomplete)"),
+            std::string::npos)
+      << r.err;
+  for (int f = 0; f < 2; ++f) EXPECT_FALSE(cv::imread((dir / "m" / FrameFileName(f)).string()).empty()) << f;
+  EXPECT_FALSE(fs::exists(dir / "view.avi"));
+  EXPECT_EQ(Temporaries(dir), std::vector<std::string>());
+}
+
 }  // namespace
 }  // namespace handtrack
