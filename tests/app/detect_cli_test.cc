@@ -155,6 +155,38 @@ TEST(DetectCliTest, AFileSizeLimitIsAWriteErrorAndLeavesNoTemporary) {
   EXPECT_EQ(Temporaries(dir), std::vector<std::string>());
 }
 
+// README: "any 16-bit depth image of any size". A 3200x2400 camera (fx 2806 px) sees the palm
+// ~290 px across at 390 mm, wider than the 254 px that binary morphology once took. The image is
+// a rendered 320x240 depth frame scaled by 12.5 (nearest) and cropped to 3200x2400, so that the
+// geometry is the rendered camera's: fx = 12.5 x 224.5.
+TEST(DetectCliTest, DepthImageOf3200x2400FindsTheHand) {
+  const auto dir = TempDir("detect_large");
+  const std::filesystem::path seq = dir / "seq";
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --no-noise --out " + seq.string()).status, 0);
+  const cv::Mat small = cv::imread((seq / "depth" / "000000.png").string(), cv::IMREAD_UNCHANGED);
+  ASSERT_EQ(small.size(), cv::Size(320, 240));
+  constexpr double kScale = 12.5;
+  constexpr int kCropX = 400, kCropY = 300;  // (4000 - 3200) / 2, (3000 - 2400) / 2
+  cv::Mat large(2400, 3200, CV_16UC1);
+  for (int v = 0; v < large.rows; ++v) {
+    const uint16_t* from = small.ptr<uint16_t>(static_cast<int>((v + kCropY + 0.5) / kScale));
+    uint16_t* to = large.ptr<uint16_t>(v);
+    for (int u = 0; u < large.cols; ++u) to[u] = from[static_cast<int>((u + kCropX + 0.5) / kScale)];
+  }
+  const std::string png = (dir / "large.png").string();
+  ASSERT_TRUE(cv::imwrite(png, large));
+  // The principal point (160, 120) of the rendered camera, its pixel centres scaled and cropped.
+  const double fx = kScale * 224.5, cx = kScale * 160.5 - 0.5 - kCropX, cy = kScale * 120.5 - 0.5 - kCropY;
+  const std::string out = (dir / "d.csv").string();
+  const auto r = RunHandtrack("detect --depth " + png + " --fx " + std::to_string(fx) + " --fy " + std::to_string(fx) +
+                                  " --cx " + std::to_string(cx) + " --cy " + std::to_string(cy) + " --out " + out +
+                                  " --detector " + NullDetector(dir),
+                              "HANDTRACK_CACHE_DIR=" + (dir / "cache").string());
+  ASSERT_EQ(r.status, 0) << r.err;
+  const std::string palm = Slurp(dir / "d.palm.csv");
+  EXPECT_NE(palm.find("\n0,1,"), std::string::npos) << "a palm frame in frame 0: " << palm;
+}
+
 // NYU test frame 1 (640x480 Kinect, hand at about 750 mm; the depth is encoded in G and B of an
 // 8-bit RGB PNG, so it is re-encoded as the 16-bit PNG the command reads). The palm centre must
 // land within 30 mm of the annotated palm joint (which lies inside the hand, behind the skin).

@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <opencv2/imgproc.hpp>
+#include <cstdlib>
 #include <random>
 #include <string>
 
@@ -76,6 +77,67 @@ TEST(BinaryMorphology, EqualsOpenCvOnManyMasksAndElements) {
     }
   }
   EXPECT_EQ(compared, 12 * 6 * 3 * 2);
+}
+
+// Elements 255 px and wider (the palm frame's disc on a large depth camera: ~300 px at 400 mm on
+// a 3200x2400 one) count runs in two bytes instead of one: the same pixels as OpenCV. Flat
+// elements keep OpenCV's reference fast; one disc as wide checks a round element too.
+TEST(BinaryMorphology, EqualsOpenCvForElementsWiderThan254Pixels) {
+  std::mt19937 rng(5);
+  std::vector<std::pair<std::string, cv::Mat>> elements;
+  for (const cv::Size& size : {cv::Size(253, 3), cv::Size(255, 5), cv::Size(257, 3), cv::Size(301, 7)}) {
+    elements.emplace_back("ellipse " + std::to_string(size.width) + "x" + std::to_string(size.height),
+                          cv::getStructuringElement(cv::MORPH_ELLIPSE, size));
+  }
+  elements.emplace_back("rect 263x1", cv::getStructuringElement(cv::MORPH_RECT, cv::Size(263, 1)));
+  cv::Mat lopsided(3, 279, CV_8UC1, cv::Scalar(0));
+  lopsided(cv::Rect(0, 0, 270, 1)).setTo(1);
+  lopsided(cv::Rect(200, 2, 79, 1)).setTo(1);
+  elements.emplace_back("lopsided 279x3", lopsided);
+  for (const auto& [name, element] : elements) {
+    for (const cv::Size& size : {cv::Size(1, 1), cv::Size(40, 3), cv::Size(300, 20), cv::Size(700, 31)}) {
+      for (double density : {0.5, 0.97}) {
+        const cv::Mat mask = RandomMask(size.width, size.height, density, true, &rng);
+        const std::string what = name + " on " + std::to_string(size.width) + "x" + std::to_string(size.height) +
+                                 " density " + std::to_string(density);
+        cv::Mat expected;
+        cv::erode(mask, expected, element);
+        ASSERT_EQ(cv::countNonZero(BinaryErode(mask, element) != expected), 0) << "erode, " << what;
+        cv::dilate(mask, expected, element);
+        ASSERT_EQ(cv::countNonZero(BinaryDilate(mask, element) != expected), 0) << "dilate, " << what;
+        cv::morphologyEx(mask, expected, cv::MORPH_OPEN, element);
+        ASSERT_EQ(cv::countNonZero(BinaryOpen(mask, element) != expected), 0) << "open, " << what;
+        cv::morphologyEx(mask, expected, cv::MORPH_CLOSE, element);
+        ASSERT_EQ(cv::countNonZero(BinaryClose(mask, element) != expected), 0) << "close, " << what;
+      }
+    }
+  }
+  const cv::Mat disc = cv::getStructuringElement(cv::MORPH_ELLIPSE, cv::Size(271, 271));
+  const cv::Mat mask = RandomMask(360, 330, 0.8, true, &rng) | [] {
+    cv::Mat hand(330, 360, CV_8UC1, cv::Scalar(0));
+    cv::circle(hand, cv::Point(180, 165), 150, cv::Scalar(255), cv::FILLED);
+    return hand;
+  }();
+  cv::Mat expected;
+  cv::morphologyEx(mask, expected, cv::MORPH_OPEN, disc);
+  ASSERT_GT(cv::countNonZero(expected), 0) << "the disc fits somewhere: the test compares something";
+  EXPECT_EQ(cv::countNonZero(BinaryOpen(mask, disc) != expected), 0);
+}
+
+// Rows of 65535 px and more count runs in four bytes. A line erodes a row to the pixels whose
+// whole neighbourhood of the line's length is set (outside the image counts as set).
+TEST(BinaryMorphology, ErodesWithALineLongerThan65535Pixels) {
+  const int width = 70001, length = 65537, gap = 40000;
+  cv::Mat row(1, width, CV_8UC1, cv::Scalar(255));
+  row.at<uint8_t>(0, gap) = 0;
+  const cv::Mat line(1, length, CV_8UC1, cv::Scalar(1));
+  const cv::Mat eroded = BinaryErode(row, line);
+  for (int x = 0; x < width; ++x) {
+    const bool cleared = std::abs(x - gap) <= length / 2;
+    ASSERT_EQ(eroded.at<uint8_t>(0, x), cleared ? 0 : 255) << x;
+  }
+  const cv::Mat dilated = BinaryDilate(255 - row, line);
+  EXPECT_EQ(cv::countNonZero(dilated != 255 - eroded), 0) << "dilation is the complement of erosion";
 }
 
 TEST(BinaryMorphology, AnyNonZeroIsSetAndTheResultIsZeroOr255) {
