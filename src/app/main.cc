@@ -2,8 +2,11 @@
 // after Sridhar, Oulasvirta and Theobalt, ICCV 2013. The subcommands are the contract of
 // DESIGN.md ("Command line"); every one exits 0 on success and non-zero with one line on stderr.
 #include <CLI/CLI.hpp>
+#include <algorithm>
 #include <csignal>
 #include <iostream>
+#include <string>
+#include <vector>
 #include <opencv2/core.hpp>
 
 #include "app/commands.h"
@@ -37,7 +40,16 @@ int main(int argc, char** argv) {
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
-    return app.exit(e);
+    // --help and --version end the parse too, with status 0: CLI11 prints them.
+    if (e.get_exit_code() == static_cast<int>(CLI::ExitCodes::Success)) return app.exit(e);
+    // A bad command line is bad input like any other: one line and status 1.
+    std::string message = e.what();
+    std::replace(message.begin(), message.end(), '\n', ' ');
+    while (!message.empty() && message.back() == ' ') message.pop_back();
+    const std::vector<CLI::App*> parsed = app.get_subcommands();
+    const std::string help = parsed.empty() ? "handtrack --help" : "handtrack " + parsed.front()->get_name() + " --help";
+    std::cerr << "handtrack: error: " << message << " (see '" << help << "')\n";
+    return 1;
   }
   try {
     return run();

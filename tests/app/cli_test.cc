@@ -46,6 +46,33 @@ TEST(Cli, UnknownCommandFails) {
   EXPECT_FALSE(r.err.empty());
 }
 
+// A bad command line is bad input like any other: "handtrack: error: ..." on one line, status 1
+// (CLI11's own statuses are 105-109), with the command whose --help explains it.
+TEST(Cli, ParseErrorsAreOneLineErrorsWithStatusOne) {
+  const struct {
+    const char* args;
+    const char* needle;
+  } cases[] = {
+      {"fly", "handtrack --help"},
+      {"synth --motion pinch --out /nonexistent/x --bogus", "--bogus"},
+      {"synth --motion pinch --out /nonexistent/x --frames many", "--frames"},
+      {"detect --depth d.png", "--out"},
+      {"view", "DIR"},
+  };
+  for (const auto& c : cases) {
+    const Result r = RunHandtrack(c.args);
+    EXPECT_EQ(r.status, 1) << c.args << ": " << r.err;
+    EXPECT_TRUE(OneLine(r.err)) << c.args << ": " << r.err;
+    EXPECT_EQ(r.err.rfind("handtrack: error: ", 0), 0u) << c.args << ": " << r.err;
+    EXPECT_NE(r.err.find(c.needle), std::string::npos) << c.args << ": " << r.err;
+  }
+  EXPECT_NE(RunHandtrack("synth --motion pinch --bogus").err.find("'handtrack synth --help'"), std::string::npos);
+  // --help still ends the parse with status 0.
+  const Result help = RunHandtrack("synth --help");
+  EXPECT_EQ(help.status, 0) << help.err;
+  EXPECT_NE(help.out.find("--frames"), std::string::npos) << help.out;
+}
+
 TEST(Cli, ModelCheckAcceptsTheDefaultModel) {
   const Result r = RunHandtrack("model --check " HANDTRACK_SOURCE_DIR "/config/hand_model.yaml");
   EXPECT_EQ(r.status, 0) << r.err;
