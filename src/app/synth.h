@@ -1,6 +1,7 @@
 #pragma once
 
 #include <cstdint>
+#include <optional>
 #include <string>
 
 namespace handtrack::app {
@@ -8,7 +9,8 @@ namespace handtrack::app {
 // What `handtrack synth` renders; the flags of the command, also used by `handtrack demo`.
 struct SynthOptions {
   std::string motion;
-  int frames = 0;  // 0: 150 for a procedural motion, the whole trajectory for a replay
+  // At least 1; unset: 150 for a procedural motion, the whole trajectory for a replay.
+  std::optional<int> frames;
   uint64_t seed = 1;
   double fps = 25.0;
   int cameras = 0;  // 0: every RGB camera of the rig

@@ -85,7 +85,7 @@ std::vector<SiteFrame> SitesOf(const HandModel& model, const std::vector<Pose>& 
 // placed where Dexter 1's annotators clicked), so a mismatch of F is a mismatch of F.
 Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string& file, const HandProportions& shape) {
   std::vector<SiteFrame> annotations = ReadPos3D(file);
-  if (o.frames > 0 && o.frames < static_cast<int>(annotations.size())) annotations.resize(o.frames);
+  if (o.frames && *o.frames < static_cast<int>(annotations.size())) annotations.resize(*o.frames);
   const auto t0 = std::chrono::steady_clock::now();
   const ReplayResult fit = FitTrajectory(base, annotations);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -108,7 +108,7 @@ Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string&
 
 Sequence Procedural(const SynthOptions& o, const HandModel& model) {
   MotionOptions m;
-  m.frames = o.frames > 0 ? o.frames : 150;
+  m.frames = o.frames.value_or(150);
   m.fps = o.fps;
   m.seed = o.seed;
   Sequence seq{model, GenerateMotion(ParseMotion(o.motion), model, m), {}};
@@ -133,7 +133,7 @@ void WriteBackgrounds(const Renderer& renderer, const Rig& rig, const std::strin
 int RunSynth(const SynthOptions& o) {
   if (o.out.empty()) throw Error("--out: the output directory is required");
   if (!(o.fps > 0)) throw Error("--fps: must be > 0");
-  if (o.frames < 0) throw Error("--frames: must be > 0");
+  if (o.frames && *o.frames < 1) throw Error("--frames: must be at least 1 (got " + std::to_string(*o.frames) + ")");
   if (!(o.hand_scale >= 0.5 && o.hand_scale <= 2.0)) throw Error("--hand-scale: must be in [0.5, 2]");
   const Rig rig = CameraSubset(o.rig.empty() ? DefaultRig() : LoadRig(o.rig), o.cameras);
   HandProportions scale;
@@ -192,7 +192,8 @@ void AddSynthCommand(CLI::App& app, Run* run) {
                   "Pos3D.txt trajectory (the model is fitted to it by inverse kinematics)")
       ->required();
   cmd->add_option("--out", o->out, "Output dataset directory (refused if not empty, unless --force)")->required();
-  cmd->add_option("--frames", o->frames, "Frames (default: 150; a replay: the whole trajectory)");
+  cmd->add_option_function<int>("--frames", [o](const int& n) { o->frames = n; },
+                                "Frames, at least 1 (default: 150; a replay: the whole trajectory, or its first N)");
   cmd->add_option("--seed", o->seed, "Seed of the motion and of the sensor noise")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Frame rate (Dexter 1: 25)")->capture_default_str();
   cmd->add_option("--cameras", o->cameras, "Use the first K RGB cameras of the rig (default: all)");

@@ -143,6 +143,21 @@ TEST(SynthCli, RefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFiles) {
   EXPECT_TRUE(fs::exists(out / "frames.csv"));
 }
 
+// --frames 0 once rendered the default 150 frames: a count is at least 1.
+TEST(SynthCli, FramesBelowOneAreRefused) {
+  const fs::path dir = TempDir("synth_frames0");
+  for (const char* n : {"0", "-3"}) {
+    const auto r = RunHandtrack("synth --motion pinch --frames " + std::string(n) + " --out " + (dir / "a").string());
+    EXPECT_EQ(r.status, 1) << n;
+    EXPECT_TRUE(OneLine(r.err)) << r.err;
+    EXPECT_NE(r.err.find("--frames: must be at least 1 (got " + std::string(n) + ")"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "a")) << "nothing is written on bad input";
+  }
+  const auto replay = RunHandtrack("synth --motion dexter1:/nonexistent/Pos3D.txt --frames 0 --out " + (dir / "b").string());
+  EXPECT_EQ(replay.status, 1);
+  EXPECT_NE(replay.err.find("--frames: must be at least 1"), std::string::npos) << replay.err;
+}
+
 // Every file in `dir` (recursively) whose name has ".tmp." in it: a writer's temporary left behind.
 std::vector<std::string> Temporaries(const fs::path& dir) {
   std::vector<std::string> out;
