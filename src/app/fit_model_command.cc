@@ -1,5 +1,6 @@
 // handtrack fit-model: a person's hand model from a few frames of static poses (paper Section
 // 4.1, fitting/hand_model_fit.h), with no manual placement: the start comes from depth.
+#include <algorithm>
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
@@ -29,6 +30,35 @@ struct FitModelOptions {
   int iterations = HandModelFitOptions{}.iterations;
 };
 
+// --frames names each frame once: a frame given twice would count twice in the fit.
+void CheckNoDuplicates(const std::vector<int>& frames) {
+  for (size_t k = 0; k < frames.size(); ++k) {
+    if (std::find(frames.begin(), frames.begin() + k, frames[k]) != frames.begin() + k) {
+      throw Error("--frames: frame " + std::to_string(frames[k]) + " is given twice");
+    }
+  }
+}
+
+// The still frames, or an Error that says why there are fewer than two: StillFrames picks one
+// frame per held pose, so a sequence without two held poses is refused here, before the fit
+// would blame the depth.
+std::vector<int> StillPositions(const DatasetReader& reader, const std::string& dir, int count) {
+  StillnessReport report;
+  const std::vector<int> positions = StillFrames(reader, count, &report);
+  if (positions.size() >= 2) return positions;
+  const std::string hint = "; hold each pose still for a second, or give the frames with --frames";
+  if (report.scored == 0) {
+    throw Error(dir + ": no frame held still: stillness is measured over the 3 frames before and after a frame, "
+                "all with depth, and none of its " + std::to_string(reader.frame_count()) + " frames has them" + hint);
+  }
+  std::ostringstream change;
+  change << std::fixed << std::setprecision(1) << report.stillest_change_mm;
+  throw Error(dir + ": no frame held still, or only in one pose (fit-model needs two): the stillest, frame " +
+              std::to_string(report.stillest) + ", changes by " + change.str() +
+              " mm in depth against the 3 frames either side, and no other frame as still shows a different pose" +
+              hint);
+}
+
 // Dataset frame indices -> positions in the reader's frame list.
 std::vector<int> Positions(const DatasetReader& reader, const std::vector<int>& frames) {
   std::vector<int> out;
@@ -47,6 +77,7 @@ int RunFitModel(const FitModelOptions& o) {
   if (o.out.empty()) throw Error("--out: the model file to write is required");
   if (o.iterations < 1) throw Error("--iterations: must be >= 1");
   if (o.still_frames < 2) throw Error("--still-frames: must be >= 2");
+  CheckNoDuplicates(o.frames);
   const HandModel base = o.model.empty() ? DefaultHandModel() : LoadHandModel(o.model);
   const DetectorModel detector = o.detector.empty() ? DefaultDetectorModel() : LoadDetectorModel(o.detector);
   DiscriminativeOptions discriminative =
@@ -56,7 +87,8 @@ int RunFitModel(const FitModelOptions& o) {
   reader.Open(o.dir, FrameSelection::kCommon);
   if (!reader.has_depth()) throw Error(o.dir + ": the dataset has no depth camera; fit-model needs depth");
   if (reader.frame_count() < 2) throw Error(o.dir + ": fit-model needs at least two frames");
-  const std::vector<int> positions = o.frames.empty() ? StillFrames(reader, o.still_frames) : Positions(reader, o.frames);
+  const std::vector<int> positions =
+      o.frames.empty() ? StillPositions(reader, o.dir, o.still_frames) : Positions(reader, o.frames);
   HandModelFitOptions options;
   options.iterations = o.iterations;
   const HandModelFitResult fit = FitHandModel(reader, positions, base, detector, discriminative, tracker, options);
@@ -89,7 +121,8 @@ void AddFitModelCommand(CLI::App& app, Run* run) {
       "depth, no manual placement");
   cmd->add_option("DIR", o->dir, "Dataset directory with depth and RGB")->required();
   cmd->add_option("--out", o->out, "Model file to write (written only on success, atomically)")->required();
-  cmd->add_option("--frames", o->frames, "Frame indices to fit (default: the --still-frames stillest frames)")
+  cmd->add_option("--frames", o->frames,
+                  "Frame indices to fit, each once (default: the --still-frames stillest frames, one per held pose)")
       ->delimiter(',');
   cmd->add_option("--still-frames", o->still_frames, "How many still frames to pick when --frames is not given")
       ->capture_default_str();

@@ -676,7 +676,7 @@ Eigen::VectorXd StartVector(const std::vector<FrameData>& frames, double size, i
 
 }  // namespace
 
-std::vector<int> StillFrames(const DatasetReader& reader, int count) {
+std::vector<int> StillFrames(const DatasetReader& reader, int count, StillnessReport* report) {
   if (!reader.has_depth()) throw Error(reader.dir().string() + ": the dataset has no depth camera; fit-model needs depth");
   const Camera& camera = reader.rig().cameras[reader.rig().DepthCameraIndex()];
   const int n = reader.frame_count();
@@ -697,11 +697,16 @@ std::vector<int> StillFrames(const DatasetReader& reader, int count) {
     }
     if (change < 1e9) scored.push_back({change, i});
   }
+  if (report != nullptr) *report = StillnessReport{static_cast<int>(scored.size())};
   if (scored.empty()) return {};
   // Still: within twice the stillest frame's change (plus 0.5 mm of noise). Among those, the
   // poses that differ most from one another (farthest-point sampling on the depth change), so
   // that an open hand, a spread one and a fist all count rather than four frames of one hold.
   const double floor = std::min_element(scored.begin(), scored.end())->first;
+  if (report != nullptr) {
+    report->stillest = reader.frame_index(std::min_element(scored.begin(), scored.end())->second);
+    report->stillest_change_mm = floor;
+  }
   std::vector<int> still;
   for (const auto& [score, i] : scored) {
     if (score <= 2.0 * floor + 0.5) still.push_back(i);

@@ -96,10 +96,17 @@ struct HandModelFitResult {
   double seconds = 0;
 };
 
+// What StillFrames measured, for a message when it finds fewer frames than asked for.
+struct StillnessReport {
+  int scored = 0;              // frames with depth in themselves and the 3 frames either side
+  int stillest = -1;           // dataset frame index of the stillest of those, -1 when none
+  double stillest_change_mm = 0;  // its largest depth change to those neighbours (mean, mm)
+};
+
 // The frames a user held still: up to `count` frames whose depth changes little from their
 // neighbours, chosen so that their poses differ as much as possible (one per held pose).
-// Needs depth; positions into the reader's frames.
-std::vector<int> StillFrames(const DatasetReader& reader, int count);
+// Needs depth; positions into the reader's frames. `report`, when given, says what was measured.
+std::vector<int> StillFrames(const DatasetReader& reader, int count, StillnessReport* report = nullptr);
 
 // Fits `base` to the reader's frames at `positions` (positions into its frame list). The dataset
 // needs depth and RGB; frames whose depth shows no hand are skipped (listed in `skipped`); fewer

@@ -88,5 +88,36 @@ TEST_F(FitModelCli, BadInputIsOneLineAndWritesNothing) {
   EXPECT_FALSE(fs::exists(model));
 }
 
+// A frame listed twice would count twice in the fit: refused before any work.
+TEST_F(FitModelCli, AFrameGivenTwiceIsRefused) {
+  const fs::path model = TempDir("fit_model_twice") / "me.yaml";
+  const auto r = RunHandtrack("fit-model " + dataset_->string() + " --frames 7,17,7 --out " + model.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find("--frames: frame 7 is given twice"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(model));
+}
+
+// A sequence in which the hand never holds still: the still-frame search finds no second held
+// pose, and the message says so rather than that the depth shows no hand.
+TEST(FitModelCliMoving, ASequenceWithoutHeldPosesSaysNoFrameHeldStill) {
+  const fs::path dir = TempDir("fit_model_moving");
+  ASSERT_EQ(RunHandtrack("synth --motion fingerwave --frames 16 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  const fs::path model = dir / "me.yaml";
+  const auto r = RunHandtrack("fit-model " + (dir / "seq").string() + " --out " + model.string());
+  EXPECT_EQ(r.status, 1);
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find((dir / "seq").string() + ": no frame held still"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("--frames"), std::string::npos) << r.err;
+  EXPECT_EQ(r.err.find("show a hand"), std::string::npos) << r.err;
+  EXPECT_FALSE(fs::exists(model));
+  // Too short to measure stillness at all (3 frames either side).
+  ASSERT_EQ(RunHandtrack("synth --motion calibration --frames 5 --cameras 1 --out " + (dir / "short").string()).status, 0);
+  const auto s = RunHandtrack("fit-model " + (dir / "short").string() + " --out " + model.string());
+  EXPECT_EQ(s.status, 1);
+  EXPECT_TRUE(OneLine(s.err)) << s.err;
+  EXPECT_NE(s.err.find("no frame held still"), std::string::npos) << s.err;
+}
+
 }  // namespace
 }  // namespace handtrack
