@@ -5,7 +5,6 @@
 #include <filesystem>
 #include <iomanip>
 #include <iostream>
-#include <opencv2/imgcodecs.hpp>
 
 #include "app/commands.h"
 #include "app/synth.h"
@@ -86,7 +85,7 @@ std::vector<SiteFrame> SitesOf(const HandModel& model, const std::vector<Pose>& 
 // placed where Dexter 1's annotators clicked), so a mismatch of F is a mismatch of F.
 Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string& file, const HandProportions& shape) {
   std::vector<SiteFrame> annotations = ReadPos3D(file);
-  if (o.frames > 0 && o.frames < static_cast<int>(annotations.size())) annotations.resize(o.frames);
+  if (o.frames && *o.frames < static_cast<int>(annotations.size())) annotations.resize(*o.frames);
   const auto t0 = std::chrono::steady_clock::now();
   const ReplayResult fit = FitTrajectory(base, annotations);
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
@@ -109,7 +108,7 @@ Sequence Replay(const SynthOptions& o, const HandModel& base, const std::string&
 
 Sequence Procedural(const SynthOptions& o, const HandModel& model) {
   MotionOptions m;
-  m.frames = o.frames > 0 ? o.frames : 150;
+  m.frames = o.frames.value_or(150);
   m.fps = o.fps;
   m.seed = o.seed;
   Sequence seq{model, GenerateMotion(ParseMotion(o.motion), model, m), {}};
@@ -121,10 +120,11 @@ void WriteBackgrounds(const Renderer& renderer, const Rig& rig, const std::strin
   // The static background of every RGB camera without the hand, as the paper records it: the
   // image SoG drops the leaves that match it.
   const std::filesystem::path dir = std::filesystem::path(out) / "background";
-  std::filesystem::create_directories(dir);
+  std::error_code ec;
+  std::filesystem::create_directories(dir, ec);
+  if (ec) throw Error(dir.string() + ": cannot create (" + ec.message() + ")");
   for (int c : rig.RgbCameraIndices()) {
-    const std::string path = (dir / (rig.cameras[c].name + ".png")).string();
-    if (!cv::imwrite(path, renderer.Background(c))) throw Error(path + ": cannot write image");
+    WritePng((dir / (rig.cameras[c].name + ".png")).string(), renderer.Background(c));
   }
 }
 
@@ -133,7 +133,7 @@ void WriteBackgrounds(const Renderer& renderer, const Rig& rig, const std::strin
 int RunSynth(const SynthOptions& o) {
   if (o.out.empty()) throw Error("--out: the output directory is required");
   if (!(o.fps > 0)) throw Error("--fps: must be > 0");
-  if (o.frames < 0) throw Error("--frames: must be > 0");
+  if (o.frames && *o.frames < 1) throw Error("--frames: must be at least 1 (got " + std::to_string(*o.frames) + ")");
   if (!(o.hand_scale >= 0.5 && o.hand_scale <= 2.0)) throw Error("--hand-scale: must be in [0.5, 2]");
   const Rig rig = CameraSubset(o.rig.empty() ? DefaultRig() : LoadRig(o.rig), o.cameras);
   HandProportions scale;
@@ -150,20 +150,29 @@ int RunSynth(const SynthOptions& o) {
   const Renderer renderer(seq.model, rig, render_options, o.seed);
   DatasetWriter writer;
   writer.Open(o.out, rig, &seq.model, o.force);
-  WriteBackgrounds(renderer, rig, o.out);
 
   const auto t0 = std::chrono::steady_clock::now();
   const std::vector<int> rgb_cameras = rig.RgbCameraIndices();
-  for (size_t f = 0; f < seq.poses.size(); ++f) {
-    const Pose* previous = f > 0 ? &seq.poses[f - 1] : nullptr;
-    const RenderedFrame frame = renderer.Render(seq.poses[f], static_cast<int>(f), previous);
-    std::vector<cv::Mat> rgb;
-    for (int c : rgb_cameras) rgb.push_back(frame.rgb[c]);
-    const std::vector<double> timestamps(rig.cameras.size(), static_cast<double>(f) / o.fps);
-    writer.WriteFrame(static_cast<int>(f), rgb, frame.depth, timestamps);
+  size_t written = 0;
+  try {
+    WriteBackgrounds(renderer, rig, o.out);
+    for (size_t f = 0; f < seq.poses.size(); ++f) {
+      const Pose* previous = f > 0 ? &seq.poses[f - 1] : nullptr;
+      const RenderedFrame frame = renderer.Render(seq.poses[f], static_cast<int>(f), previous);
+      std::vector<cv::Mat> rgb;
+      for (int c : rgb_cameras) rgb.push_back(frame.rgb[c]);
+      const std::vector<double> timestamps(rig.cameras.size(), static_cast<double>(f) / o.fps);
+      writer.WriteFrame(static_cast<int>(f), rgb, frame.depth, timestamps);
+      ++written;
+    }
+    writer.WriteAnnotations(seq.sites, seq.poses);
+    writer.Finish();
+  } catch (const Error& e) {
+    // frames.csv is written last (DatasetWriter::Finish), so the directory does not read as a
+    // dataset; say how far it got.
+    throw Error(std::string(e.what()) + "; " + std::to_string(written) + " of " + std::to_string(seq.poses.size()) +
+                " frames written, " + o.out + " is incomplete (no frames.csv)");
   }
-  writer.WriteAnnotations(seq.sites, seq.poses);
-  writer.Finish();
   const double s = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::cout << std::fixed << std::setprecision(1) << "wrote " << seq.poses.size() << " frames of "
             << rig.cameras.size() << " cameras to " << o.out << " (" << seq.poses.size() / std::max(s, 1e-9)
@@ -183,7 +192,8 @@ void AddSynthCommand(CLI::App& app, Run* run) {
                   "Pos3D.txt trajectory (the model is fitted to it by inverse kinematics)")
       ->required();
   cmd->add_option("--out", o->out, "Output dataset directory (refused if not empty, unless --force)")->required();
-  cmd->add_option("--frames", o->frames, "Frames (default: 150; a replay: the whole trajectory)");
+  cmd->add_option_function<int>("--frames", [o](const int& n) { o->frames = n; },
+                                "Frames, at least 1 (default: 150; a replay: the whole trajectory, or its first N)");
   cmd->add_option("--seed", o->seed, "Seed of the motion and of the sensor noise")->capture_default_str();
   cmd->add_option("--fps", o->fps, "Frame rate (Dexter 1: 25)")->capture_default_str();
   cmd->add_option("--cameras", o->cameras, "Use the first K RGB cameras of the rig (default: all)");

@@ -4,8 +4,11 @@
 #include <filesystem>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
+#include <string>
+#include <vector>
 
 #include "app/cli_util.h"
+#include "handtrack/error.h"
 #include "io/dataset.h"
 #include "io/pos3d.h"
 #include "io/poses_csv.h"
@@ -140,6 +143,54 @@ TEST(SynthCli, RefusesANonEmptyDirectoryUnlessForcedAndKeepsForeignFiles) {
   EXPECT_TRUE(fs::exists(out / "frames.csv"));
 }
 
+// --frames 0 once rendered the default 150 frames: a count is at least 1.
+TEST(SynthCli, FramesBelowOneAreRefused) {
+  const fs::path dir = TempDir("synth_frames0");
+  for (const char* n : {"0", "-3"}) {
+    const auto r = RunHandtrack("synth --motion pinch --frames " + std::string(n) + " --out " + (dir / "a").string());
+    EXPECT_EQ(r.status, 1) << n;
+    EXPECT_TRUE(OneLine(r.err)) << r.err;
+    EXPECT_NE(r.err.find("--frames: must be at least 1 (got " + std::string(n) + ")"), std::string::npos) << r.err;
+    EXPECT_FALSE(fs::exists(dir / "a")) << "nothing is written on bad input";
+  }
+  const auto replay = RunHandtrack("synth --motion dexter1:/nonexistent/Pos3D.txt --frames 0 --out " + (dir / "b").string());
+  EXPECT_EQ(replay.status, 1);
+  EXPECT_NE(replay.err.find("--frames: must be at least 1"), std::string::npos) << replay.err;
+}
+
+// Every file in `dir` (recursively) whose name has ".tmp." in it: a writer's temporary left behind.
+std::vector<std::string> Temporaries(const fs::path& dir) {
+  std::vector<std::string> out;
+  for (const auto& entry : fs::recursive_directory_iterator(dir)) {
+    if (entry.path().filename().string().find(".tmp.") != std::string::npos) out.push_back(entry.path().string());
+  }
+  return out;
+}
+
+// Under a file size limit (ulimit -f, 512-byte blocks in sh) that the images exceed, the write
+// fails instead of SIGXFSZ killing the command: one line naming the file, how many frames were
+// written, no temporary, no truncated image, and no frames.csv, so the directory does not read as
+// a dataset.
+TEST(SynthCli, AFileSizeLimitIsAWriteErrorThatSaysHowFarItGot) {
+  const fs::path out = TempDir("synth_fsize") / "seq";
+  const auto r = RunHandtrack("synth --motion pinch --frames 3 --cameras 1 --out " + out.string(), "ulimit -f 40;");
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err.rfind("handtrack: error: ", 0), 0u) << r.err;
+  EXPECT_NE(r.err.find("File too large"), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("0 of 3 frames written, " + out.string() + " is incomplete (no frames.csv)"), std::string::npos)
+      << r.err;
+  EXPECT_FALSE(fs::exists(out / "frames.csv"));
+  EXPECT_EQ(Temporaries(out), std::vector<std::string>());
+  for (const auto& entry : fs::recursive_directory_iterator(out)) {
+    if (entry.path().extension() == ".png") {
+      EXPECT_FALSE(cv::imread(entry.path().string(), cv::IMREAD_UNCHANGED).empty()) << "a truncated " << entry.path();
+    }
+  }
+  DatasetReader reader;
+  EXPECT_THROW(reader.Open(out.string()), Error);
+}
+
 TEST(SynthCli, BadInputIsOneLineNamingIt) {
   const fs::path dir = TempDir("synth_bad");
   const auto unknown = RunHandtrack("synth --motion moonwalk --out " + (dir / "a").string());
@@ -205,6 +256,54 @@ TEST(ViewCli, WritesOneMosaicPerFrameAndAVideo) {
   const auto missing = RunHandtrack("view /nonexistent/dataset --out " + (dir / "x").string());
   EXPECT_EQ(missing.status, 1);
   EXPECT_TRUE(OneLine(missing.err)) << missing.err;
+}
+
+// --out under a regular file: one line naming the path, status 1 (it was an internal error).
+TEST(ViewCli, OutUnderARegularFileIsOneLineError) {
+  const fs::path dir = TempDir("view_out_file");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  std::ofstream(dir / "file.txt") << "not a folder";
+  for (const fs::path& out : {dir / "file.txt" / "mosaics", dir / "file.txt"}) {
+    const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + out.string());
+    EXPECT_EQ(r.status, 1) << r.err;
+    EXPECT_TRUE(OneLine(r.err)) << r.err;
+    EXPECT_NE(r.err.find(out.string() + ": "), std::string::npos) << r.err;
+    EXPECT_NE(r.err.find("--out"), std::string::npos) << r.err;
+  }
+  EXPECT_EQ(testing::Slurp(dir / "file.txt"), "not a folder");
+}
+
+// --video in a missing folder: one line that says so, before OpenCV's back-ends are asked (they
+// printed ten lines of their own and blamed the file name).
+TEST(ViewCli, VideoInAMissingFolderIsOneLineError) {
+  const fs::path dir = TempDir("view_video_folder");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 1 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  const fs::path video = dir / "missing" / "view.avi";
+  const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + (dir / "m").string() + " --video " +
+                              video.string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_EQ(r.err.rfind("handtrack: error: " + video.string() + ": the folder " + (dir / "missing").string() +
+                        " does not exist (--video)", 0), 0u) << r.err;
+}
+
+// A mosaic that cannot be written stops the run with how many were: each one on disk is whole,
+// and the video, written only at the end, is not there at all.
+TEST(ViewCli, AFailedMosaicSaysHowManyWereWrittenAndLeavesNoVideo) {
+  const fs::path dir = TempDir("view_fail");
+  ASSERT_EQ(RunHandtrack("synth --motion pinch --frames 3 --cameras 1 --out " + (dir / "seq").string()).status, 0);
+  fs::create_directories(dir / "m" / FrameFileName(2));  // a folder where the third mosaic goes
+  const auto r = RunHandtrack("view " + (dir / "seq").string() + " --out " + (dir / "m").string() + " --video " +
+                              (dir / "view.avi").string());
+  EXPECT_EQ(r.status, 1) << r.err;
+  EXPECT_TRUE(OneLine(r.err)) << r.err;
+  EXPECT_NE(r.err.find((dir / "m" / FrameFileName(2)).string()), std::string::npos) << r.err;
+  EXPECT_NE(r.err.find("; 2 of 3 mosaics written to " + (dir / "m").string() + ", no video (incomplete)"),
+            std::string::npos)
+      << r.err;
+  for (int f = 0; f < 2; ++f) EXPECT_FALSE(cv::imread((dir / "m" / FrameFileName(f)).string()).empty()) << f;
+  EXPECT_FALSE(fs::exists(dir / "view.avi"));
+  EXPECT_EQ(Temporaries(dir), std::vector<std::string>());
 }
 
 }  // namespace
