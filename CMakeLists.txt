@@ -16,6 +16,7 @@ set(CMAKE_EXPORT_COMPILE_COMMANDS ON)
 option(HANDTRACK_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 option(HANDTRACK_BUILD_TESTS "Build the GoogleTest suite" ON)
 option(HANDTRACK_BUILD_BENCH "Build the Google Benchmark targets" ON)
+option(HANDTRACK_FUZZ "Build the libFuzzer targets of fuzz/ (clang; docs/fuzzing.md)" OFF)
 
 add_compile_options(-Wall -Wextra)
 if(HANDTRACK_SANITIZE)
@@ -24,6 +25,17 @@ if(HANDTRACK_SANITIZE)
   # Every executable gets src/common/sanitizer_support.cc: it keeps the Vulkan driver libraries
   # loaded so that their process-lifetime allocations can be told from handtrack's own leaks.
   set(HANDTRACK_SANITIZER_SUPPORT ${CMAKE_CURRENT_SOURCE_DIR}/src/common/sanitizer_support.cc)
+endif()
+
+if(HANDTRACK_FUZZ)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "HANDTRACK_FUZZ needs clang (libFuzzer): configure with CXX=clang++")
+  endif()
+  # Everything is instrumented for coverage and checked by ASan and UBSan; only the fuzz
+  # executables link libFuzzer's main (fuzz/CMakeLists.txt).
+  add_compile_options(-fsanitize=fuzzer-no-link,address,undefined -fno-sanitize-recover=undefined
+                      -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=address,undefined)
 endif()
 
 list(APPEND CMAKE_MODULE_PATH ${CMAKE_CURRENT_SOURCE_DIR}/cmake)
@@ -52,4 +64,8 @@ endif()
 if(HANDTRACK_BUILD_BENCH)
   find_package(benchmark REQUIRED)
   add_subdirectory(bench)
+endif()
+
+if(HANDTRACK_FUZZ)
+  add_subdirectory(fuzz)
 endif()
