@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
 # Installs the Debian 12 packages handtrack builds and tests with. Idempotent: when every package
 # is already installed it only runs dpkg-query and exits, without touching the network.
+# With --fuzz, also what scripts/run-fuzzers.sh needs: clang and its libFuzzer runtime.
 set -euo pipefail
 
 PACKAGES=(
@@ -15,6 +16,10 @@ PACKAGES=(
   # tests only: a virtual X display for the live overlay window
   xvfb
 )
+if [ "${1:-}" = "--fuzz" ]; then
+  # libclang-rt-14-dev holds libclang_rt.fuzzer (-fsanitize=fuzzer) and the sanitizer runtimes.
+  PACKAGES+=(clang-14 libclang-rt-14-dev)
+fi
 
 missing=()
 for p in "${PACKAGES[@]}"; do
