@@ -125,12 +125,12 @@ std::vector<CsvRow> ParseFramesCsv(const fs::path& path, const Rig& rig) {
     }
     CsvRow row;
     if (!csv::ParseFrameIndex(cells[0], &row.frame) || (!rows.empty() && row.frame <= rows.back().frame)) {
-      throw Error(at + ": frame '" + cells[0] + "' is not a non-negative integer above the previous one");
+      throw Error(at + ": frame '" + Excerpt(cells[0]) + "' is not a non-negative integer above the previous one");
     }
     for (size_t c = 1; c < cells.size(); ++c) {
       double t = 0;
       if (!csv::ParseFiniteDouble(cells[c], &t)) {
-        throw Error(at + ": column '" + expected[c] + "' is '" + cells[c] + "', expected seconds");
+        throw Error(at + ": column '" + expected[c] + "' is '" + Excerpt(cells[c]) + "', expected seconds");
       }
       row.timestamps.push_back(t);
     }

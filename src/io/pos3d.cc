@@ -65,7 +65,7 @@ std::vector<SiteFrame> ParsePos3D(const std::string& text, const std::string& so
     Eigen::Vector3d p;
     if (!ParsePoint(line, &p)) {
       throw Error(source + ":" + std::to_string(line_no) + ": expected three numbers \"x, y, z\", got \"" +
-                  line.substr(0, 60) + "\"");
+                  Excerpt(line) + "\"");
     }
     const bool valid = p.allFinite() && p.cwiseAbs().maxCoeff() < kInvalidThreshold;
     current.position[points] = valid ? p : Eigen::Vector3d::Zero();

@@ -98,13 +98,13 @@ void CheckHeader(const Line& line, const std::vector<std::string>& expected, con
     }
     if (cells[i] != expected[i]) {
       throw Error(At(source, line.number) + ": header column " + std::to_string(i + 1) + " is '" +
-                  cells[i] + "', expected '" + expected[i] + "'");
+                  Excerpt(cells[i]) + "', expected '" + expected[i] + "'");
     }
   }
   if (cells.size() > expected.size()) {
     throw Error(At(source, line.number) + ": header has " + std::to_string(cells.size()) +
                 " columns, expected " + std::to_string(expected.size()) + " (extra column '" +
-                cells[expected.size()] + "')");
+                Excerpt(cells[expected.size()]) + "')");
   }
 }
 
@@ -122,7 +122,7 @@ double NumberCell(const std::string& cell, const std::string& column, const Line
                   const std::string& source) {
   double v = 0;
   if (!csv::ParseFiniteDouble(cell, &v)) {
-    throw Error(At(source, line.number) + ": column '" + column + "' is '" + cell +
+    throw Error(At(source, line.number) + ": column '" + column + "' is '" + Excerpt(cell) +
                 "', expected a finite number");
   }
   return v;
@@ -132,7 +132,7 @@ double NumberCell(const std::string& cell, const std::string& column, const Line
 int FrameCell(const std::string& cell, int previous, const Line& line, const std::string& source) {
   int frame = 0;
   if (!csv::ParseFrameIndex(cell, &frame)) {
-    throw Error(At(source, line.number) + ": frame '" + cell + "' is not a non-negative integer");
+    throw Error(At(source, line.number) + ": frame '" + Excerpt(cell) + "' is not a non-negative integer");
   }
   if (frame <= previous) {
     throw Error(At(source, line.number) + ": frame " + std::to_string(frame) +
@@ -193,7 +193,7 @@ std::vector<SiteFrame> ParseHtrack(const std::vector<Line>& lines, const std::st
     for (int i = 0; i < kHtrackNumbers; ++i) {
       if (!csv::ParseFiniteDouble(tokens[i], &v[i])) {
         throw Error(At(source, line.number) + ": number " + std::to_string(i + 1) + " is '" +
-                    tokens[i] + "', expected a finite number");
+                    Excerpt(tokens[i]) + "', expected a finite number");
       }
     }
     SiteFrame frame;
