@@ -1,5 +1,7 @@
 #include "common/yaml.h"
 
+#include <algorithm>
+#include <cctype>
 #include <cerrno>
 #include <cmath>
 #include <cstdio>
@@ -33,6 +35,49 @@ double FiniteNumber(const cv::FileNode& node, const std::string& what) {
   double v = static_cast<double>(node);
   if (!std::isfinite(v)) throw Error(what + " is not finite");
   return v;
+}
+
+// The project's YAML files are one block map each: a first field name at the start of a line,
+// after nothing but comments, directives and one '---'. Checked before OpenCV parses the text
+// because its parser (4.6, YAMLParser::parse) loops forever on some streams of several
+// documents: after a '...' line, or after a first map indented on its first line and a '---',
+// a next document that starts with '-' is never moved past. It also reads a NUL byte as the end
+// of the text, and would silently drop the rest.
+void CheckSingleMap(const std::string& body, int added_lines, const std::string& source) {
+  if (body.find('\0') != std::string::npos) throw Error(source + ": contains a NUL byte (not a text file)");
+  bool marker_seen = false, content_seen = false;
+  size_t pos = 0;
+  for (int n = 1 - added_lines; pos < body.size(); ++n) {
+    const size_t end = std::min(body.find('\n', pos), body.size());
+    const std::string_view line(body.data() + pos, end - pos);
+    pos = end + 1;
+    const std::string at = source + ": line " + std::to_string(n);
+    if (content_seen) {
+      if (line.rfind("---", 0) == 0 || line.rfind("...", 0) == 0) {
+        throw Error(at + ": a second YAML document ('" + std::string(line.substr(0, 3)) +
+                    "') is not supported: one map of fields per file");
+      }
+      continue;
+    }
+    const size_t first = line.find_first_not_of(' ');
+    if (first == std::string_view::npos || line[first] == '#' || line[first] == '\r' ||
+        (line[first] == '%' && !marker_seen)) {
+      continue;  // blank, a comment or a directive (after '---' a '%' line is content)
+    }
+    if (first == 0 && line.rfind("---", 0) == 0 && !marker_seen) {
+      const size_t after = line.find_first_not_of(' ', 3);
+      if (after == std::string_view::npos || line[after] == '#' || line[after] == '\r') {
+        marker_seen = true;
+        continue;
+      }
+    }
+    const char c = line[first];
+    if (first != 0 || !(std::isalnum(static_cast<unsigned char>(c)) || c == '_')) {
+      throw Error(at + ": expected a field name at the start of the line (the file must be one YAML map "
+                       "of fields), got '" + Excerpt(line, 40) + "'");
+    }
+    content_seen = true;
+  }
 }
 
 }  // namespace
@@ -69,16 +114,26 @@ cv::FileStorage OpenForRead(std::string_view text, const std::string& source) {
   if (text.find_first_not_of(" \t\r\n") == std::string_view::npos) {
     throw Error(source + ": empty file");
   }
+  // OpenCV wants the %YAML header to tell the format from the text; accept files without it.
+  std::string body(text);
+  int added_lines = 0;
+  if (body.rfind("%YAML", 0) != 0) {
+    body = "%YAML:1.0\n---\n" + body;
+    added_lines = 2;
+  }
+  CheckSingleMap(body, added_lines, source);
   cv::FileStorage fs;
   try {
-    // OpenCV wants the %YAML header to tell the format from the text; accept files without it.
-    std::string body(text);
-    if (body.rfind("%YAML", 0) != 0) body = "%YAML:1.0\n---\n" + body;
     fs.open(body, cv::FileStorage::READ | cv::FileStorage::MEMORY | cv::FileStorage::FORMAT_YAML);
   } catch (const cv::Exception& e) {
-    throw Error(source + ": not valid YAML (" + FirstLine(e.err) + ")");
+    throw Error(source + ": not valid YAML (" + Excerpt(FirstLine(e.err), 200) + ")");
+  } catch (const std::exception& e) {
+    // OpenCV 4.6's parser has a few bugs of its own (an empty key makes it construct a string of
+    // negative length): the text is still not something it can read.
+    throw Error(source + ": not valid YAML (the parser failed: " + Excerpt(e.what(), 200) + ")");
   }
   if (!fs.isOpened()) throw Error(source + ": not valid YAML");
+  if (!fs.root().isMap()) throw Error(source + ": expected a map of fields at the top level");
   return fs;
 }
 

@@ -18,7 +18,8 @@ std::string ReadFileText(const std::string& path);
 void WriteFileAtomically(const std::string& path, std::string_view content);
 
 // Parses YAML text. Throws Error("<source>: not valid YAML (<parser message>)") on a truncated or
-// malformed file, and Error("<source>: empty file") on an empty one.
+// malformed file, Error("<source>: empty file") on an empty one, and an Error when a document of
+// it is not a map of fields (every file of the project is one).
 cv::FileStorage OpenForRead(std::string_view text, const std::string& source);
 
 // Required fields. Each throws Error("<where>: missing field '<key>'") when absent, and a message

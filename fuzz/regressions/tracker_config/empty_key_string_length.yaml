@@ -1,0 +1,3 @@
+optimiser:
+  max_iterations: 5
+  ::SearchFinger
