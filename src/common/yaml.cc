@@ -30,6 +30,14 @@ cv::FileNode Required(const cv::FileNode& map, const char* key, const std::strin
   return node;
 }
 
+// The node under `key` of an optional field: none when `map` itself is absent, an Error when it
+// is not a map (cv::FileNode::operator[] asserts isMap() and would throw cv::Exception).
+cv::FileNode Optional(const cv::FileNode& map, const char* key, const std::string& where) {
+  if (map.empty() || map.isNone()) return cv::FileNode();
+  if (!map.isMap()) throw Error(where + ": expected a map");
+  return map[key];
+}
+
 double FiniteNumber(const cv::FileNode& node, const std::string& what) {
   if (!node.isReal() && !node.isInt()) throw Error(what + " must be a number");
   double v = static_cast<double>(node);
@@ -198,14 +206,14 @@ Eigen::MatrixXd ReadMatrix(const cv::FileNode& map, const char* key, int rows, i
 
 double ReadDoubleOr(const cv::FileNode& map, const char* key, double fallback,
                     const std::string& where) {
-  cv::FileNode node = map[key];
+  cv::FileNode node = Optional(map, key, where);
   if (node.empty() || node.isNone()) return fallback;
   return FiniteNumber(node, where + ": field '" + key + "'");
 }
 
 std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::string& fallback,
                          const std::string& where) {
-  cv::FileNode node = map[key];
+  cv::FileNode node = Optional(map, key, where);
   if (node.empty() || node.isNone()) return fallback;
   if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
   return static_cast<std::string>(node);

@@ -33,7 +33,8 @@ Eigen::Vector3d ReadVector3(const cv::FileNode& map, const char* key, const std:
 Eigen::MatrixXd ReadMatrix(const cv::FileNode& map, const char* key, int rows, int cols,
                            const std::string& where);
 
-// Optional fields: `fallback` when absent, the same checks as above when present.
+// Optional fields: `fallback` when absent (also when `map` itself is absent), the same checks as
+// above when present; an Error when `map` is there but not a map.
 double ReadDoubleOr(const cv::FileNode& map, const char* key, double fallback,
                     const std::string& where);
 std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::string& fallback,

@@ -11,7 +11,9 @@ namespace {
 class Section {
  public:
   Section(const cv::FileStorage& fs, const char* name, const std::string& source)
-      : node_(fs[name]), where_(source + ": " + name) {}
+      : node_(fs[name]), where_(source + ": " + name) {
+    if (!node_.empty() && !node_.isNone() && !node_.isMap()) throw Error(where_ + " must be a map");
+  }
   void Double(const char* key, double* value, double lo, double hi) {
     if (node_.empty()) return;
     const double v = yaml::ReadDoubleOr(node_, key, *value, where_);
@@ -33,7 +35,7 @@ class Section {
     *value = v == 1;
   }
   void Vector(const char* key, Eigen::Vector3d* value) {
-    if (!node_.empty() && !node_[key].empty()) *value = yaml::ReadVector3(node_, key, where_);
+    if (node_.isMap() && !node_[key].empty()) *value = yaml::ReadVector3(node_, key, where_);
   }
   const std::string& where() const { return where_; }
 
