@@ -4,6 +4,7 @@
 #include <cctype>
 #include <cerrno>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <cstring>
 #include <fstream>
@@ -172,13 +173,24 @@ Eigen::MatrixXd ReadMatrix(const cv::FileNode& map, const char* key, int rows, i
   const std::string shape = std::to_string(rows) + "x" + std::to_string(cols);
   Eigen::MatrixXd m(rows, cols);
   if (node.isMap()) {
+    // OpenCV allocates rows x cols before it reads the data, and reads a rows or cols that is not
+    // a number as INT_MAX: check the shape first, so a corrupt header cannot ask for gigabytes.
+    const cv::FileNode file_rows = node["rows"], file_cols = node["cols"];
+    if (!file_rows.isInt() || !file_cols.isInt() || static_cast<int>(file_rows) <= 0 ||
+        static_cast<int>(file_cols) <= 0) {
+      throw Error(what + " is not a valid matrix (rows and cols must be positive integers)");
+    }
+    if (static_cast<int64_t>(static_cast<int>(file_rows)) * static_cast<int>(file_cols) != rows * cols) {
+      throw Error(what + " must be " + shape + ", got " + std::to_string(static_cast<int>(file_rows)) + "x" +
+                  std::to_string(static_cast<int>(file_cols)));
+    }
     cv::Mat mat;
     try {
       node >> mat;
     } catch (const cv::Exception& e) {
       throw Error(what + " is not a valid matrix (" + FirstLine(e.err) + ")");
     }
-    if (mat.empty()) throw Error(what + " is not a valid matrix");
+    if (mat.empty() || mat.channels() != 1) throw Error(what + " is not a valid matrix");
     if (mat.total() != static_cast<size_t>(rows * cols)) {
       throw Error(what + " must be " + shape + ", got " + std::to_string(mat.rows) + "x" +
                   std::to_string(mat.cols));
