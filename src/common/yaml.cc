@@ -39,6 +39,18 @@ cv::FileNode Optional(const cv::FileNode& map, const char* key, const std::strin
   return map[key];
 }
 
+// A string field's value. Quoted YAML strings may hold escapes such as "\n": a name or a setting
+// with a control character in it would break every message that quotes it, and is a typo.
+std::string Text(const cv::FileNode& node, const std::string& what) {
+  const std::string value = static_cast<std::string>(node);
+  for (const char c : value) {
+    if (static_cast<unsigned char>(c) < 0x20 || c == 0x7f) {
+      throw Error(what + " must be one line of printable text, got '" + Excerpt(value) + "'");
+    }
+  }
+  return value;
+}
+
 double FiniteNumber(const cv::FileNode& node, const std::string& what) {
   if (!node.isReal() && !node.isInt()) throw Error(what + " must be a number");
   double v = static_cast<double>(node);
@@ -159,7 +171,7 @@ int ReadInt(const cv::FileNode& map, const char* key, const std::string& where) 
 std::string ReadString(const cv::FileNode& map, const char* key, const std::string& where) {
   cv::FileNode node = Required(map, key, where);
   if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
-  return static_cast<std::string>(node);
+  return Text(node, where + ": field '" + key + "'");
 }
 
 Eigen::Vector3d ReadVector3(const cv::FileNode& map, const char* key, const std::string& where) {
@@ -228,7 +240,7 @@ std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::st
   cv::FileNode node = Optional(map, key, where);
   if (node.empty() || node.isNone()) return fallback;
   if (!node.isString()) throw Error(where + ": field '" + key + "' must be a string");
-  return static_cast<std::string>(node);
+  return Text(node, where + ": field '" + key + "'");
 }
 
 void WriteVector3(cv::FileStorage& fs, const char* key, const Eigen::Vector3d& v) {

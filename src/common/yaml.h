@@ -23,7 +23,8 @@ void WriteFileAtomically(const std::string& path, std::string_view content);
 cv::FileStorage OpenForRead(std::string_view text, const std::string& source);
 
 // Required fields. Each throws Error("<where>: missing field '<key>'") when absent, and a message
-// naming the field when it has the wrong type, size, or a non-finite value.
+// naming the field when it has the wrong type, size, or a non-finite value, or is a string with a
+// control character in it (a quoted "\n").
 double ReadDouble(const cv::FileNode& map, const char* key, const std::string& where);
 int ReadInt(const cv::FileNode& map, const char* key, const std::string& where);
 std::string ReadString(const cv::FileNode& map, const char* key, const std::string& where);

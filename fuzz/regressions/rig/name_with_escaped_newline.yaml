@@ -1,0 +1,3 @@
+cameras:
+  - name: "a\nb"
+    kind: "x\ry"
