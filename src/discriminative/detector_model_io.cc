@@ -1,5 +1,6 @@
 // Detector model files (YAML through cv::FileStorage; layout in config/fingertip_detector.yaml).
 #include <cmath>
+#include <cstdint>
 #include <filesystem>
 #include <opencv2/core.hpp>
 
@@ -53,7 +54,7 @@ std::vector<RankerTree> ReadTrees(const cv::FileNode& root, const std::string& p
   const std::vector<double> v = ReadNumbers(root, key.c_str(), where);
   if (v.size() != static_cast<size_t>(trees) * kNumbersPerTree) {
     throw Error(where + ": " + key + " has " + std::to_string(v.size()) + " numbers, " + std::to_string(trees) +
-                " trees need " + std::to_string(trees * kNumbersPerTree) + " (truncated file?)");
+                " trees need " + std::to_string(static_cast<int64_t>(trees) * kNumbersPerTree) + " (truncated file?)");
   }
   std::vector<RankerTree> out;
   for (int t = 0; t < trees; ++t) {

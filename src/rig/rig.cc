@@ -2,6 +2,7 @@
 
 #include <Eigen/LU>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <opencv2/core.hpp>
 #include <set>
@@ -106,18 +107,18 @@ void ValidateRigAt(const Rig& rig, const std::string& source) {
 Eigen::Matrix<double, 5, 1> ReadDistortion(const cv::FileNode& map, const std::string& where) {
   const char* key = "distortion_coefficients";
   const cv::FileNode node = map[key];
-  int count = 5;  // a malformed or missing field is left to ReadMatrix to report
+  int64_t count = 5;  // a malformed or missing field is left to ReadMatrix to report
   if (node.isSeq()) {
-    count = static_cast<int>(node.size());
+    count = static_cast<int64_t>(node.size());
   } else if (node.isMap() && node["rows"].isInt() && node["cols"].isInt()) {
-    count = static_cast<int>(node["rows"]) * static_cast<int>(node["cols"]);
+    count = static_cast<int64_t>(static_cast<int>(node["rows"])) * static_cast<int>(node["cols"]);
   }
   if (count != 4 && count != 5) {
     throw Error(where + ": field '" + key +
                 "' must have 5 (k1 k2 p1 p2 k3) or 4 coefficients, got " + std::to_string(count));
   }
   Eigen::Matrix<double, 5, 1> d = Eigen::Matrix<double, 5, 1>::Zero();
-  d.head(count) = yaml::ReadMatrix(map, key, count, 1, where);
+  d.head(count) = yaml::ReadMatrix(map, key, static_cast<int>(count), 1, where);
   return d;
 }
 

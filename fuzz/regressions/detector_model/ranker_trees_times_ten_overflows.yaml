@@ -1,0 +1,28 @@
+%YAML:1.0
+---
+format_version: 6
+trained_with: "handtrack train-detector --seed 1"
+window_size: 32
+cell_size: 16
+block_size: 32
+block_stride: 16
+bins: 2
+l2hys_threshold: 0.2
+signed_gradient: 1
+window_mm: 60.
+depth_range_mm: 100.
+tip_depth_offset_mm: 8.
+threshold: 0.5
+scale_factors: [ 0.8, 1., 1.25 ]
+svm_bias: -0.5
+svm_weights: [ 0.1, -0.2, 0.3, -0.4, 0.5, -0.6, 0.7, -0.8 ]
+ranker_trees: 1000000000
+ranker_bias: 0.1
+ranker_threshold: 0.
+ranker_nodes: [ 0, 0.5, 1, -0.25, 2, 0.75, 0.1, -0.1, 0.2, -0.2 ]
+ranker_input: local_maxima
+tip_depth_trees: 1
+tip_depth_bias: 6.
+tip_depth_nodes: [ 0, 0.5, 1, -0.25, 2, 0.75, 0.1, -0.1, 0.2, -0.2 ]
+near_palm_mm: 30.
+near_palm_threshold: 0.25
