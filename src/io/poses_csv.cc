@@ -280,7 +280,12 @@ std::vector<SiteFrame> ParsePoseSites(const std::string& text, const std::string
   if (first.compare(first.find_first_not_of(" \t"), 5, "frame") == 0) {
     std::vector<SiteFrame> frames;
     for (const PoseRecord& row : ParsePosesCsv(text, source)) {
-      frames.resize(row.frame + 1);  // frames the file skips stay all-invalid
+      if (row.frame >= kMaxPoseSitesFrames) {
+        throw Error(source + ": frame " + std::to_string(row.frame) + " is beyond the last frame " +
+                    std::to_string(kMaxPoseSitesFrames - 1) + " a poses file may have (the sites are "
+                    "returned by frame index)");
+      }
+      frames.resize(static_cast<size_t>(row.frame) + 1);  // frames the file skips stay all-invalid
       frames[row.frame] = row.sites;
     }
     if (frames.empty()) throw Error(source + ": poses file has a header but no rows");

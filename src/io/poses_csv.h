@@ -47,7 +47,10 @@ std::vector<PoseRecord> ParsePosesCsv(const std::string& text, const std::string
 //     one line per frame of 24 joints x (x y z) = 72 numbers; the fingertips are joints 8 (thumb),
 //     24 (index), 20 (middle), 16 (ring) and 12 (little), counted from 1; it has no palm centre, so
 //     that site is invalid.
-// Throws handtrack::Error naming the file (and line) on anything else.
+// Throws handtrack::Error naming the file (and line) on anything else, and on a poses file with a
+// frame index of kMaxPoseSitesFrames or more: the result has an entry for every index up to the
+// last, so one corrupt index would otherwise cost gigabytes.
+inline constexpr int kMaxPoseSitesFrames = 1'000'000;  // 9 hours at 30 frames per second
 std::vector<SiteFrame> ReadPoseSites(const std::string& path);
 std::vector<SiteFrame> ParsePoseSites(const std::string& text, const std::string& source);
 
