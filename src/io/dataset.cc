@@ -1,7 +1,9 @@
 #include "io/dataset.h"
 
 #include <algorithm>
+#include <cstdint>
 #include <cstdio>
+#include <cstring>
 #include <fstream>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
@@ -305,19 +307,6 @@ bool EndsWithIend(const fs::path& path) {
   return std::string_view(tail + 4, 4) == "IEND";
 }
 
-cv::Mat ReadPng(const fs::path& path) {
-  if (!fs::is_regular_file(path)) throw Error(path.string() + ": missing image");
-  if (!EndsWithIend(path)) throw Error(path.string() + ": cannot decode PNG (truncated: no IEND chunk at the end)");
-  cv::Mat image;
-  try {
-    image = cv::imread(path.string(), cv::IMREAD_UNCHANGED);
-  } catch (const cv::Exception& e) {
-    throw Error(path.string() + ": cannot decode PNG (" + e.err + ")");
-  }
-  if (image.empty()) throw Error(path.string() + ": cannot decode PNG (truncated or corrupt)");
-  return image;
-}
-
 void CheckSize(const cv::Mat& image, const Camera& camera, const fs::path& path) {
   if (image.cols != camera.width || image.rows != camera.height) {
     throw Error(path.string() + ": image is " + SizeText(image.cols, image.rows) + ", rig.yaml says camera '" +
@@ -325,10 +314,47 @@ void CheckSize(const cv::Mat& image, const Camera& camera, const fs::path& path)
   }
 }
 
+// Checks the size a PNG's header (IHDR) declares against the camera's before anything is decoded:
+// cv::imread allocates the whole image from the header first, so a 69-byte file that claims
+// 30000x30000 pixels would cost 2.7 GB before libpng finds its data missing.
+void CheckPngHeader(const fs::path& path, const Camera& camera) {
+  static constexpr unsigned char kSignature[8] = {0x89, 'P', 'N', 'G', '\r', '\n', 0x1a, '\n'};
+  unsigned char header[24] = {};
+  std::ifstream in(path, std::ios::binary);
+  if (!in.read(reinterpret_cast<char*>(header), sizeof(header)) ||
+      std::memcmp(header, kSignature, sizeof(kSignature)) != 0 || std::memcmp(header + 12, "IHDR", 4) != 0) {
+    throw Error(path.string() + ": cannot decode PNG (not a PNG file: no PNG signature and header)");
+  }
+  auto big_endian = [&](int at) {
+    return static_cast<uint32_t>(header[at]) << 24 | static_cast<uint32_t>(header[at + 1]) << 16 |
+           static_cast<uint32_t>(header[at + 2]) << 8 | static_cast<uint32_t>(header[at + 3]);
+  };
+  const uint32_t width = big_endian(16), height = big_endian(20);
+  if (width != static_cast<uint32_t>(camera.width) || height != static_cast<uint32_t>(camera.height)) {
+    throw Error(path.string() + ": image is " + std::to_string(width) + "x" + std::to_string(height) +
+                ", rig.yaml says camera '" + camera.name + "' is " + SizeText(camera.width, camera.height));
+  }
+}
+
+// A PNG of `camera`'s size, decoded as it is stored (`flags` IMREAD_UNCHANGED) or as colour.
+cv::Mat ReadPng(const fs::path& path, const Camera& camera, int flags = cv::IMREAD_UNCHANGED) {
+  if (!fs::is_regular_file(path)) throw Error(path.string() + ": missing image");
+  if (!EndsWithIend(path)) throw Error(path.string() + ": cannot decode PNG (truncated: no IEND chunk at the end)");
+  CheckPngHeader(path, camera);
+  cv::Mat image;
+  try {
+    image = cv::imread(path.string(), flags);
+  } catch (const cv::Exception& e) {
+    throw Error(path.string() + ": cannot decode PNG (" + Excerpt(e.err, 200) + ")");
+  }
+  if (image.empty()) throw Error(path.string() + ": cannot decode PNG (truncated or corrupt)");
+  CheckSize(image, camera, path);
+  return image;
+}
+
 // An RGB image as CV_8UC3: grey and BGRA PNGs are converted, anything not 8-bit is refused.
 cv::Mat ReadRgb(const fs::path& path, const Camera& camera) {
-  cv::Mat image = ReadPng(path);
-  CheckSize(image, camera, path);
+  cv::Mat image = ReadPng(path, camera);
   if (image.depth() != CV_8U || image.channels() == 2) {
     throw Error(path.string() + ": image is " + TypeText(image) + ", expected 8-bit colour");
   }
@@ -338,12 +364,11 @@ cv::Mat ReadRgb(const fs::path& path, const Camera& camera) {
 }
 
 cv::Mat ReadDepth(const fs::path& path, const Camera& camera) {
-  cv::Mat image = ReadPng(path);
+  cv::Mat image = ReadPng(path, camera);
   if (image.type() != CV_16UC1) {
     throw Error(path.string() + ": depth image is " + TypeText(image) +
                 ", expected 16-bit 1-channel (millimetres)");
   }
-  CheckSize(image, camera, path);
   return image;
 }
 
@@ -392,10 +417,7 @@ std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig) {
     cv::Mat image;
     if (!dir.empty()) {
       const std::filesystem::path p = std::filesystem::path(dir) / "background" / (rig.cameras[c].name + ".png");
-      if (std::filesystem::exists(p)) {
-        image = cv::imread(p.string(), cv::IMREAD_COLOR);
-        if (image.empty()) throw Error(p.string() + ": cannot decode image");
-      }
+      if (std::filesystem::exists(p)) image = ReadPng(p, rig.cameras[c], cv::IMREAD_COLOR);
     }
     out.push_back(image);
   }

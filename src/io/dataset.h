@@ -89,7 +89,8 @@ enum class FrameSelection {
 
 // DIR/background/<camera>.png for every RGB camera of `rig` (RgbCameraIndices order), the static
 // background the image SoG removes; an empty Mat where there is none or `dir` is empty. Throws
-// handtrack::Error for a file that exists but does not decode.
+// handtrack::Error naming a file that exists but is not a PNG of its camera's size or does not
+// decode.
 std::vector<cv::Mat> ReadBackgrounds(const std::string& dir, const Rig& rig);
 
 // Reads a dataset.
