@@ -55,11 +55,13 @@ class AtomicFile {
 };
 
 // Parses YAML text. Throws Error("<source>: not valid YAML (<parser message>)") on a truncated or
-// malformed file, and Error("<source>: empty file") on an empty one.
+// malformed file, Error("<source>: empty file") on an empty one, and an Error when a document of
+// it is not a map of fields (every file of the project is one).
 cv::FileStorage OpenForRead(std::string_view text, const std::string& source);
 
 // Required fields. Each throws Error("<where>: missing field '<key>'") when absent, and a message
-// naming the field when it has the wrong type, size, or a non-finite value.
+// naming the field when it has the wrong type, size, or a non-finite value, or is a string with a
+// control character in it (a quoted "\n").
 double ReadDouble(const cv::FileNode& map, const char* key, const std::string& where);
 int ReadInt(const cv::FileNode& map, const char* key, const std::string& where);
 std::string ReadString(const cv::FileNode& map, const char* key, const std::string& where);
@@ -69,7 +71,8 @@ Eigen::Vector3d ReadVector3(const cv::FileNode& map, const char* key, const std:
 Eigen::MatrixXd ReadMatrix(const cv::FileNode& map, const char* key, int rows, int cols,
                            const std::string& where);
 
-// Optional fields: `fallback` when absent, the same checks as above when present.
+// Optional fields: `fallback` when absent (also when `map` itself is absent), the same checks as
+// above when present; an Error when `map` is there but not a map.
 double ReadDoubleOr(const cv::FileNode& map, const char* key, double fallback,
                     const std::string& where);
 std::string ReadStringOr(const cv::FileNode& map, const char* key, const std::string& fallback,

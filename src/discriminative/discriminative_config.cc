@@ -15,7 +15,9 @@ namespace {
 class Section {
  public:
   Section(const cv::FileStorage& fs, const char* name, const std::string& source)
-      : node_(fs[name]), name_(name), where_(source + ": " + name) {}
+      : node_(fs[name]), name_(name), where_(source + ": " + name) {
+    if (!node_.empty() && !node_.isNone() && !node_.isMap()) throw Error(where_ + " must be a map");
+  }
   void Double(const char* key, double* value, double lo, double hi) {
     keys_.emplace_back(key);
     if (node_.empty()) return;
@@ -39,7 +41,7 @@ class Section {
   }
   void Vector(const char* key, Eigen::Vector3d* value) {
     keys_.emplace_back(key);
-    if (!node_.empty() && !node_[key].empty()) *value = yaml::ReadVector3(node_, key, where_);
+    if (node_.isMap() && !node_[key].empty()) *value = yaml::ReadVector3(node_, key, where_);
   }
   const std::string& where() const { return where_; }
   void CheckKeys() const { yaml::CheckKeys(node_, keys_, where_); }
