@@ -231,6 +231,7 @@ float SumOfTrees(float bias, const std::vector<RankerTree>& trees, const RankerF
 // vectors reads consecutive floats and runs without branches (vectorised).
 std::vector<float> SumsOfTrees(float bias, const std::vector<RankerTree>& trees, const std::vector<RankerFeatures>& xs) {
   const size_t n = xs.size();
+  if (n == 0) return {};  // no vectors: nothing to sum, and no feature column to point into
   std::vector<float> x(n * kNumRankerFeatures);
   for (size_t k = 0; k < n; ++k) {
     for (int f = 0; f < kNumRankerFeatures; ++f) x[f * n + k] = xs[k][f];

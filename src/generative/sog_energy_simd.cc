@@ -288,7 +288,9 @@ void EvaluateCamera(const CameraSoG& camera, const SimilarityOptions& options, C
       b.clamp_factor[u] = g.clamp_factor;
       b.background[u] = g.background;
     }
-    BlockRow(b, *w, scale, skip_unmatched, new_colours, &w->colour_d[k * w->model.size() * kBlockSize], w,
+    // data() + offset, not &colour_d[offset]: without model Gaussians the offset is 0, colour_d
+    // may be empty (BlockRow then reads none of it), and indexing an empty vector is undefined.
+    BlockRow(b, *w, scale, skip_unmatched, new_colours, w->colour_d.data() + k * w->model.size() * kBlockSize, w,
              &w->rows[k * stride]);
   }
   // Pass 1: the camera's blocks in block order, Kahan-compensated.

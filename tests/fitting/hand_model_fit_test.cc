@@ -152,7 +152,8 @@ TEST_P(HandModelFitTest, FromDepthTheFitFindsTheBoneLengths) {
   if (std::string(GetParam().flags).find("--hand-scale") != std::string::npos) {
     EXPECT_LE(e.mean_mm, 0.5 * before.mean_mm);
   }
-  EXPECT_LE(fit.seconds, 60.0) << "the issue's budget for four frames on a 2-core machine";
+  // The fit's time is printed, not asserted: the 60 s budget is measured on these seven
+  // hands by bench/fit_model_bench.cc.
 }
 
 // A shape beyond the anatomical bounds is clamped there and said.
