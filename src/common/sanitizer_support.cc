@@ -26,5 +26,8 @@ extern "C" const char* __lsan_default_suppressions() {
          "leak:libVkLayer_khronos_validation.so\n"
          "leak:libvulkan.so.1\n"
          "leak:libLLVM-15.so\n"
-         "leak:libgallium\n";
+         "leak:libgallium\n"
+         // Reached through OpenCV's highgui and GTK (the overlay window): process-lifetime caches.
+         "leak:libdbus-1.so\n"
+         "leak:libfontconfig.so\n";
 }
