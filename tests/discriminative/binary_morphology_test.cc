@@ -31,6 +31,20 @@ cv::Mat RandomMask(int w, int h, double density, bool blobs, std::mt19937* rng) 
   return mask;
 }
 
+// Erosion, dilation, opening and closing of `mask` by `element`, each pixel for pixel against
+// OpenCV's; `what` names the case in a failure.
+void ExpectEqualsOpenCv(const cv::Mat& mask, const cv::Mat& element, const std::string& what) {
+  cv::Mat expected;
+  cv::erode(mask, expected, element);
+  ASSERT_EQ(cv::countNonZero(BinaryErode(mask, element) != expected), 0) << "erode, " << what;
+  cv::dilate(mask, expected, element);
+  ASSERT_EQ(cv::countNonZero(BinaryDilate(mask, element) != expected), 0) << "dilate, " << what;
+  cv::morphologyEx(mask, expected, cv::MORPH_OPEN, element);
+  ASSERT_EQ(cv::countNonZero(BinaryOpen(mask, element) != expected), 0) << "open, " << what;
+  cv::morphologyEx(mask, expected, cv::MORPH_CLOSE, element);
+  ASSERT_EQ(cv::countNonZero(BinaryClose(mask, element) != expected), 0) << "close, " << what;
+}
+
 std::vector<std::pair<std::string, cv::Mat>> Elements() {
   std::vector<std::pair<std::string, cv::Mat>> e;
   for (int d : {1, 3, 5, 9, 15, 25, 41}) {
@@ -62,15 +76,7 @@ TEST(BinaryMorphology, EqualsOpenCvOnManyMasksAndElements) {
           const std::string what = name + " on " + std::to_string(size.width) + "x" +
                                    std::to_string(size.height) + " density " + std::to_string(density) +
                                    (blobs ? " blobs" : " noise");
-          cv::Mat expected;
-          cv::erode(mask, expected, element);
-          ASSERT_EQ(cv::countNonZero(BinaryErode(mask, element) != expected), 0) << "erode, " << what;
-          cv::dilate(mask, expected, element);
-          ASSERT_EQ(cv::countNonZero(BinaryDilate(mask, element) != expected), 0) << "dilate, " << what;
-          cv::morphologyEx(mask, expected, cv::MORPH_OPEN, element);
-          ASSERT_EQ(cv::countNonZero(BinaryOpen(mask, element) != expected), 0) << "open, " << what;
-          cv::morphologyEx(mask, expected, cv::MORPH_CLOSE, element);
-          ASSERT_EQ(cv::countNonZero(BinaryClose(mask, element) != expected), 0) << "close, " << what;
+          ASSERT_NO_FATAL_FAILURE(ExpectEqualsOpenCv(mask, element, what));
           ++compared;
         }
       }
@@ -100,15 +106,7 @@ TEST(BinaryMorphology, EqualsOpenCvForElementsWiderThan254Pixels) {
         const cv::Mat mask = RandomMask(size.width, size.height, density, true, &rng);
         const std::string what = name + " on " + std::to_string(size.width) + "x" + std::to_string(size.height) +
                                  " density " + std::to_string(density);
-        cv::Mat expected;
-        cv::erode(mask, expected, element);
-        ASSERT_EQ(cv::countNonZero(BinaryErode(mask, element) != expected), 0) << "erode, " << what;
-        cv::dilate(mask, expected, element);
-        ASSERT_EQ(cv::countNonZero(BinaryDilate(mask, element) != expected), 0) << "dilate, " << what;
-        cv::morphologyEx(mask, expected, cv::MORPH_OPEN, element);
-        ASSERT_EQ(cv::countNonZero(BinaryOpen(mask, element) != expected), 0) << "open, " << what;
-        cv::morphologyEx(mask, expected, cv::MORPH_CLOSE, element);
-        ASSERT_EQ(cv::countNonZero(BinaryClose(mask, element) != expected), 0) << "close, " << what;
+        ASSERT_NO_FATAL_FAILURE(ExpectEqualsOpenCv(mask, element, what));
       }
     }
   }
